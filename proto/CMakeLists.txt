@@ -1,0 +1,1 @@
+add_custom_target(a3d_proto_placeholder)

@@ -1,0 +1,44 @@
+#pragma once
+// Hermetic test helpers: temporary directories and the optional shared real data.
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <string_view>
+
+#include "gtest/gtest.h"
+
+namespace a3d::testing {
+
+// A fresh directory under the system temp dir, removed with everything in it on destruction.
+class TempDir {
+ public:
+  TempDir();
+  ~TempDir();
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  const std::filesystem::path& path() const { return path_; }
+  std::filesystem::path operator/(std::string_view name) const { return path_ / name; }
+
+ private:
+  std::filesystem::path path_;
+};
+
+// ../shared/data (from $A3D_SHARED_DATA, set by ctest) joined with `relative`, or nullopt
+// when that path does not exist (a user's fresh clone has no shared data).
+std::optional<std::filesystem::path> SharedData(std::string_view relative);
+
+void WriteTextFile(const std::filesystem::path& path, std::string_view content);
+std::string ReadTextFile(const std::filesystem::path& path);
+// Copies a directory tree (for making corrupted copies of real samples).
+void CopyTree(const std::filesystem::path& from, const std::filesystem::path& to);
+
+}  // namespace a3d::testing
+
+// Skips the current test with a message when shared data `relative` is absent; otherwise
+// declares `const std::filesystem::path var` pointing at it.
+#define A3D_REQUIRE_SHARED_DATA(var, relative)                                           \
+  const auto var##_optional = ::a3d::testing::SharedData(relative);                      \
+  if (!var##_optional) GTEST_SKIP() << "shared data '" << relative                       \
+                                    << "' not present (set A3D_SHARED_DATA); skipping"; \
+  const std::filesystem::path var = *var##_optional
