@@ -5,6 +5,7 @@
 #include <Eigen/Dense>
 
 #include "absl/strings/str_cat.h"
+#include "core/util/status.h"
 
 namespace a3d {
 namespace {
@@ -41,27 +42,47 @@ std::optional<double> FisheyeUndistortTheta(const std::vector<double>& k, double
   return theta;
 }
 
-// Inverts DistortNormalized by Gauss-Newton with a numeric Jacobian; robust for the strong
-// rational (8-coefficient) models that wide scene cameras use.
+// Forward-difference Jacobian of DistortNormalized at `p`.
+Eigen::Matrix2d DistortionJacobian(const Camera& camera, const Eigen::Vector2d& p) {
+  constexpr double kStep = 1e-7;
+  const Eigen::Vector2d at_p = camera.DistortNormalized(p);
+  Eigen::Matrix2d jacobian;
+  for (int axis = 0; axis < 2; ++axis) {
+    Eigen::Vector2d shifted = p;
+    shifted[axis] += kStep;
+    jacobian.col(axis) = (camera.DistortNormalized(shifted) - at_p) / kStep;
+  }
+  return jacobian;
+}
+
+// Inverts DistortNormalized by Gauss-Newton with a numeric Jacobian and step halving, robust
+// for the strong rational (8-coefficient) models that wide scene cameras use, where the
+// plain fixed-point iteration OpenCV uses diverges near the image corners.
 std::optional<Eigen::Vector2d> UndistortNormalized(const Camera& camera,
                                                    const Eigen::Vector2d& distorted) {
   Eigen::Vector2d estimate = distorted;
-  constexpr double kStep = 1e-7;
-  for (int i = 0; i < kMaxUndistortIterations; ++i) {
-    const Eigen::Vector2d residual = camera.DistortNormalized(estimate) - distorted;
-    if (residual.squaredNorm() < kUndistortTolerance * kUndistortTolerance) return estimate;
-    Eigen::Matrix2d jacobian;
-    for (int axis = 0; axis < 2; ++axis) {
-      Eigen::Vector2d shifted = estimate;
-      shifted[axis] += kStep;
-      jacobian.col(axis) = (camera.DistortNormalized(shifted) - camera.DistortNormalized(estimate)) / kStep;
-    }
+  Eigen::Vector2d residual = camera.DistortNormalized(estimate) - distorted;
+  for (int i = 0; i < 4 * kMaxUndistortIterations; ++i) {
+    if (residual.norm() < kUndistortTolerance) return estimate;
+    const Eigen::Matrix2d jacobian = DistortionJacobian(camera, estimate);
     if (std::abs(jacobian.determinant()) < 1e-12) return std::nullopt;
-    estimate -= jacobian.inverse() * residual;
-    if (!estimate.allFinite()) return std::nullopt;
+    const Eigen::Vector2d step = jacobian.inverse() * residual;
+    double scale = 1.0;
+    for (; scale > 1e-4; scale *= 0.5) {
+      const Eigen::Vector2d candidate = estimate - scale * step;
+      const Eigen::Vector2d candidate_residual = camera.DistortNormalized(candidate) - distorted;
+      if (candidate.allFinite() && candidate_residual.norm() < residual.norm()) {
+        estimate = candidate;
+        residual = candidate_residual;
+        break;
+      }
+    }
+    if (scale <= 1e-4) break;  // no descent direction left
   }
-  const Eigen::Vector2d residual = camera.DistortNormalized(estimate) - distorted;
   if (residual.norm() > 1e-8) return std::nullopt;
+  // A solution where the distortion map reverses orientation lies past the fold of the
+  // radial curve: a spurious second ray, not the one the lens images.
+  if (DistortionJacobian(camera, estimate).determinant() <= 0) return std::nullopt;
   return estimate;
 }
 
@@ -81,7 +102,7 @@ absl::StatusOr<CameraModelType> ParseCameraModelName(std::string_view name) {
   if (name == "opencv") return CameraModelType::kOpenCvRadTan;
   if (name == "opencv_fisheye") return CameraModelType::kOpenCvFisheye;
   return absl::InvalidArgumentError(absl::StrCat(
-      "unknown camera model '", name, "' (expected pinhole, opencv or opencv_fisheye)"));
+      "unknown camera model '", ToAbsl(name), "' (expected pinhole, opencv or opencv_fisheye)"));
 }
 
 Camera Camera::Pinhole(int width, int height, double fx, double fy, double cx, double cy) {

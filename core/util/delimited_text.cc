@@ -22,10 +22,10 @@ char DetectDelimiter(std::string_view header) {
 }
 
 // Splits one line. Commas inside double quotes do not split (CSV quoting); quotes are removed.
-std::vector<std::string> SplitLine(std::string_view line, char delimiter) {
+std::vector<std::string> SplitLine(absl::string_view line, char delimiter) {
   std::vector<std::string> fields;
   if (delimiter == ' ') {
-    for (std::string_view part : absl::StrSplit(line, absl::ByAnyChar(" \t"), absl::SkipEmpty())) {
+    for (absl::string_view part : absl::StrSplit(line, absl::ByAnyChar(" \t"), absl::SkipEmpty())) {
       fields.emplace_back(part);
     }
     return fields;
@@ -54,16 +54,16 @@ std::vector<std::string> SplitLine(std::string_view line, char delimiter) {
 
 }  // namespace
 
-std::optional<double> ParseDouble(std::string_view text) {
-  text = absl::StripAsciiWhitespace(text);
+std::optional<double> ParseDouble(std::string_view input) {
+  const absl::string_view text = absl::StripAsciiWhitespace(ToAbsl(input));
   if (text.empty()) return std::nullopt;
   double value = 0;
   if (!absl::SimpleAtod(text, &value)) return std::nullopt;
   return value;
 }
 
-std::optional<int64_t> ParseInt(std::string_view text) {
-  text = absl::StripAsciiWhitespace(text);
+std::optional<int64_t> ParseInt(std::string_view input) {
+  const absl::string_view text = absl::StripAsciiWhitespace(ToAbsl(input));
   int64_t value = 0;
   if (text.empty() || !absl::SimpleAtoi(text, &value)) return std::nullopt;
   return value;
@@ -78,15 +78,15 @@ absl::StatusOr<DelimitedTable> DelimitedTable::Parse(std::string_view content,
   bool header_pending = options.has_header;
   int line_number = 0;
   size_t expected_fields = 0;
-  for (std::string_view raw_line : absl::StrSplit(content, '\n')) {
+  for (absl::string_view raw_line : absl::StrSplit(ToAbsl(content), '\n')) {
     ++line_number;
-    std::string_view line = absl::StripTrailingAsciiWhitespace(raw_line);
+    absl::string_view line = absl::StripTrailingAsciiWhitespace(raw_line);
     if (line_number == 1 && line.substr(0, 3) == "\xEF\xBB\xBF") line.remove_prefix(3);  // BOM
     if (absl::StripAsciiWhitespace(line).empty()) continue;
     if (options.comment != '\0' && absl::StripLeadingAsciiWhitespace(line)[0] == options.comment) {
       continue;
     }
-    if (delimiter == 0) delimiter = DetectDelimiter(line);
+    if (delimiter == 0) delimiter = DetectDelimiter(ToStd(line));
     std::vector<std::string> fields = SplitLine(line, delimiter);
     if (header_pending) {
       table.columns_ = std::move(fields);
@@ -131,11 +131,13 @@ absl::StatusOr<int> DelimitedTable::RequireColumn(std::string_view name) const {
 
 absl::StatusOr<int> DelimitedTable::RequireAnyColumn(
     const std::vector<std::string_view>& names) const {
+  std::vector<std::string> wanted;
   for (std::string_view name : names) {
     if (auto index = FindColumn(name)) return *index;
+    wanted.emplace_back(name);
   }
   return absl::InvalidArgumentError(absl::StrCat(
-      source_name_, ": missing column '", absl::StrJoin(names, "' or '"),
+      source_name_, ": missing column '", absl::StrJoin(wanted, "' or '"),
       "' (columns present: ", absl::StrJoin(columns_, ", "), ")"));
 }
 
@@ -156,7 +158,7 @@ absl::StatusOr<double> DelimitedTable::GetDouble(const Row& row, int column) con
   std::optional<double> value = ParseDouble(text);
   if (!value) {
     return absl::InvalidArgumentError(absl::StrCat(Where(row), ": column '", columns_[column],
-                                                   "': '", text, "' is not a number"));
+                                                   "': '", ToAbsl(text), "' is not a number"));
   }
   return *value;
 }
@@ -166,7 +168,7 @@ absl::StatusOr<int64_t> DelimitedTable::GetInt(const Row& row, int column) const
   std::optional<int64_t> value = ParseInt(text);
   if (!value) {
     return absl::InvalidArgumentError(absl::StrCat(Where(row), ": column '", columns_[column],
-                                                   "': '", text, "' is not an integer"));
+                                                   "': '", ToAbsl(text), "' is not an integer"));
   }
   return *value;
 }

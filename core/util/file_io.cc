@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "absl/strings/str_cat.h"
+#include "core/util/status.h"
 
 namespace a3d {
 namespace fs = std::filesystem;
@@ -77,7 +78,7 @@ absl::Status WriteFileAtomically(const fs::path& path, std::string_view content)
 
 absl::Status CheckExists(const fs::path& path, std::string_view what) {
   if (fs::exists(path)) return absl::OkStatus();
-  return absl::NotFoundError(absl::StrCat(what, " not found: ", path.string()));
+  return absl::NotFoundError(absl::StrCat(ToAbsl(what), " not found: ", path.string()));
 }
 
 }  // namespace a3d

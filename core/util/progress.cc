@@ -11,7 +11,7 @@ void Progress::Report(double fraction, std::string_view stage) const {
 }
 
 absl::Status Progress::CheckCancelled(std::string_view stage) const {
-  if (IsCancelled()) return absl::CancelledError(absl::StrCat("cancelled during ", stage));
+  if (IsCancelled()) return absl::CancelledError(absl::StrCat("cancelled during ", absl::string_view(stage.data(), stage.size())));
   return absl::OkStatus();
 }
 

@@ -30,3 +30,10 @@ namespace a3d {
 absl::Status Annotate(const absl::Status& status, std::string_view context);
 
 }  // namespace a3d
+
+namespace a3d {
+// Debian's abseil has its own absl::string_view (not std::string_view); this bridges the
+// two for absl::StrCat and friends.
+inline absl::string_view ToAbsl(std::string_view text) { return {text.data(), text.size()}; }
+inline std::string_view ToStd(absl::string_view text) { return {text.data(), text.size()}; }
+}  // namespace a3d
