@@ -30,7 +30,7 @@ absl::Status ValidateStrictlyIncreasing(const std::vector<int64_t>& timestamps_n
   for (size_t i = 1; i < timestamps_ns.size(); ++i) {
     if (timestamps_ns[i] <= timestamps_ns[i - 1]) {
       return absl::InvalidArgumentError(absl::StrCat(
-          what, " ", i, ": timestamp_ns ", timestamps_ns[i], " is not after the previous ",
+          ToAbsl(what), " ", i, ": timestamp_ns ", timestamps_ns[i], " is not after the previous ",
           timestamps_ns[i - 1]));
     }
   }

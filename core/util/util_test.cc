@@ -59,7 +59,7 @@ TEST(Progress, ReportsClampedFractionsAndCancels) {
   cancel = true;
   const absl::Status status = progress.CheckCancelled("fusion");
   EXPECT_EQ(status.code(), absl::StatusCode::kCancelled);
-  EXPECT_THAT(status.message(), HasSubstr("fusion"));
+  EXPECT_THAT(std::string(status.message()), HasSubstr("fusion"));
   Progress silent;  // no callbacks: reports are dropped, never cancelled
   silent.Report(0.1, "x");
   EXPECT_FALSE(silent.IsCancelled());
@@ -101,7 +101,7 @@ TEST(FileIo, TruncatedGzipIsDataLoss) {
   testing::WriteTextFile(dir / "cut.gz", gz_prefix);
   const auto result = ReadGzipFileToString(dir / "cut.gz");
   EXPECT_EQ(result.status().code(), absl::StatusCode::kDataLoss);
-  EXPECT_THAT(result.status().message(), HasSubstr("cut.gz"));
+  EXPECT_THAT(std::string(result.status().message()), HasSubstr("cut.gz"));
 }
 
 TEST(DelimitedText, ParsesCsvTsvAndWhitespaceWithComments) {
@@ -127,14 +127,14 @@ TEST(DelimitedText, ErrorsNameFileLineAndColumn) {
   ASSERT_TRUE(table.ok());
   const auto bad = table->GetDouble(table->rows()[1], 1);
   EXPECT_EQ(bad.status().code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_THAT(bad.status().message(), HasSubstr("gaze.csv:3"));
-  EXPECT_THAT(bad.status().message(), HasSubstr("'x'"));
+  EXPECT_THAT(std::string(bad.status().message()), HasSubstr("gaze.csv:3"));
+  EXPECT_THAT(std::string(bad.status().message()), HasSubstr("'x'"));
   const auto missing = table->RequireColumn("y");
-  EXPECT_THAT(missing.status().message(), HasSubstr("missing column 'y'"));
-  EXPECT_THAT(missing.status().message(), HasSubstr("time, x"));
+  EXPECT_THAT(std::string(missing.status().message()), HasSubstr("missing column 'y'"));
+  EXPECT_THAT(std::string(missing.status().message()), HasSubstr("time, x"));
   auto short_row = DelimitedTable::Parse("a,b,c\n1,2\n", "s.csv");
-  EXPECT_THAT(short_row.status().message(), HasSubstr("s.csv:2"));
-  EXPECT_THAT(short_row.status().message(), HasSubstr("'c'"));
+  EXPECT_THAT(std::string(short_row.status().message()), HasSubstr("s.csv:2"));
+  EXPECT_THAT(std::string(short_row.status().message()), HasSubstr("'c'"));
   EXPECT_FALSE(DelimitedTable::Parse("", "empty.csv").ok());
 }
 
@@ -145,6 +145,33 @@ TEST(DelimitedText, StrictNumberParsing) {
   EXPECT_TRUE(std::isnan(*ParseDouble("nan")));
   EXPECT_EQ(ParseInt("-42"), -42);
   EXPECT_FALSE(ParseInt("4.2").has_value());
+}
+
+}  // namespace
+}  // namespace a3d
+
+#include "core/util/timing_stats.h"
+
+namespace a3d {
+namespace {
+
+TEST(TimingStats, RateDurationAndGaps) {
+  // 10 Hz with one dropped stretch of 3 samples (a 0.4 s interval) and a duplicate.
+  std::vector<int64_t> t;
+  for (int i = 0; i < 20; ++i) {
+    if (i >= 5 && i <= 7) continue;
+    t.push_back(int64_t{100'000'000} * i);
+  }
+  t.push_back(t.back());
+  const TimingStats stats = ComputeTimingStats(t);
+  EXPECT_EQ(stats.count, 18);
+  EXPECT_NEAR(stats.rate_hz, 10.0, 1e-9);
+  EXPECT_NEAR(stats.duration_s, 1.9, 1e-9);
+  EXPECT_EQ(stats.gaps, 1);
+  EXPECT_NEAR(stats.longest_gap_s, 0.4, 1e-9);
+  EXPECT_EQ(stats.non_increasing, 1);
+  EXPECT_EQ(ComputeTimingStats({}).count, 0);
+  EXPECT_EQ(ComputeTimingStats({5}).rate_hz, 0.0);
 }
 
 }  // namespace
