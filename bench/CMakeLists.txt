@@ -1,1 +1,11 @@
+# Benchmarks (Google Benchmark). Not part of ctest; run them and record medians in
+# docs/benchmarks.md, e.g. build/bench/camera_bench --benchmark_repetitions=5.
+find_package(benchmark REQUIRED)
 
+function(a3d_benchmark name)
+  add_executable(${name} ${name}.cc)
+  target_link_libraries(${name} PRIVATE ${ARGN} benchmark::benchmark)
+endfunction()
+
+a3d_benchmark(camera_bench a3d_camera)
+a3d_benchmark(recording_io_bench a3d_capture)

@@ -1,1 +1,1 @@
-add_custom_target(a3d_proto_placeholder)
+# The API contract (attention3d.v1) is not written yet; see proto/README.md.

@@ -2,3 +2,10 @@
 add_library(a3d_testing STATIC support/test_support.cc)
 target_include_directories(a3d_testing PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(a3d_testing PUBLIC GTest::gtest)
+
+# End-to-end tests of the a3d binary.
+a3d_test(NAME cli_test SOURCES cli_inspect_test.cc DEPS nlohmann_json::nlohmann_json LABELS e2e)
+if(A3D_BUILD_TESTS)
+  target_compile_definitions(cli_test PRIVATE A3D_BINARY="$<TARGET_FILE:a3d>")
+  add_dependencies(cli_test a3d)
+endif()
