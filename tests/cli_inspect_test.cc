@@ -113,7 +113,7 @@ TEST(CliInspect, CorruptedCopiesAreRejectedWithAClearMessage) {
   fs::resize_file(copy / "gaze_200hz.raw", 5000);
   const CommandResult truncated = RunA3d("inspect " + Quote(copy.path()));
   EXPECT_EQ(truncated.exit_code, 1);
-  EXPECT_THAT(truncated.err, HasSubstr("gaze_200hz.raw: 5000 bytes, manifest.json says 14304"));
+  EXPECT_THAT(truncated.err, HasSubstr("gaze_200hz.raw: 625 records but gaze_200hz.time has 1788"));
   EXPECT_TRUE(truncated.out.empty());
 }
 

@@ -84,9 +84,10 @@ class CorruptedNeon : public ::testing::Test {
 };
 
 TEST_F(CorruptedNeon, TruncatedFileIsCaughtByTheManifest) {
-  Truncate("gaze_200hz.raw", 7000);
+  // imu ps1.raw is listed in manifest.json (gaze_200hz.raw, added by Pupil Cloud, is not).
+  Truncate("imu ps1.raw", 7000);
   EXPECT_EQ(Code(), absl::StatusCode::kDataLoss);
-  EXPECT_THAT(Message(), HasSubstr("gaze_200hz.raw: 7000 bytes, manifest.json says 14304"));
+  EXPECT_THAT(Message(), HasSubstr("imu ps1.raw: 7000 bytes, manifest.json says 46512"));
 }
 
 TEST_F(CorruptedNeon, TruncatedFileWithoutManifestIsNotAWholeRecordCount) {
