@@ -59,8 +59,17 @@ absl::Status ValidateRecording(const Recording& recording) {
   A3D_RETURN_IF_ERROR(ValidateGaze(recording.gaze));
   A3D_RETURN_IF_ERROR(
       ValidateStrictlyIncreasing(recording.scene_video.frame_timestamps_ns, "scene frame"));
+  const SceneVideo& video = recording.scene_video;
+  if (video.width < 0 || video.height < 0 || (video.width == 0) != (video.height == 0)) {
+    return absl::InvalidArgumentError(absl::StrCat("scene image size ", video.width, "x", video.height, " is invalid"));
+  }
   if (recording.scene_camera) {
-    A3D_RETURN_IF_ERROR(Annotate(recording.scene_camera->Validate(), "scene camera"));
+    const Camera& camera = *recording.scene_camera;
+    A3D_RETURN_IF_ERROR(Annotate(camera.Validate(), "scene camera"));
+    if (camera.width != video.width || camera.height != video.height) {
+      return absl::InvalidArgumentError(absl::StrCat("scene camera is ", camera.width, "x", camera.height,
+                                                     " but the scene image is ", video.width, "x", video.height));
+    }
   }
   for (const ExtraStream& stream : recording.streams) A3D_RETURN_IF_ERROR(ValidateStream(stream));
   for (size_t i = 0; i < recording.events.size(); ++i) {

@@ -40,6 +40,10 @@ struct GazeSample {
 struct SceneVideo {
   std::filesystem::path video_path;  // empty when the video is not part of the recording
   std::vector<int64_t> frame_timestamps_ns;
+  // Size of the scene image that gaze pixels refer to; 0 when unknown. Known more often
+  // than the intrinsics (a video without calibration), so it is kept apart from them.
+  int width = 0;
+  int height = 0;
 };
 
 // Any further sampled signal (IMU, EDA, pupil, ...): one row of `columns` per timestamp.
@@ -61,7 +65,9 @@ struct RecordingEvent {
 struct Recording {
   std::string source_format;            // importer that produced it: "neon", "tobii_g2", ...
   std::string device;                   // free text, e.g. "Pupil Labs Neon 578846"
-  std::optional<Camera> scene_camera;   // intrinsics + distortion, size = video size
+  // Calibrated intrinsics + distortion; nullopt when the source has none (never invented).
+  // When set, its size equals scene_video.width/height.
+  std::optional<Camera> scene_camera;
   SceneVideo scene_video;
   std::vector<GazeSample> gaze;
   std::vector<ExtraStream> streams;

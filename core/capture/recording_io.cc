@@ -289,6 +289,12 @@ absl::StatusOr<json> ReadMetadataJson(const fs::path& dir) {
 absl::Status ParseMetadata(const json& j, const fs::path& dir, Recording* recording) {
   recording->source_format = j.value("source_format", "");
   recording->device = j.value("device", "");
+  if (j.contains("scene_size") && !j["scene_size"].is_null()) {
+    const auto size = j["scene_size"].get<std::vector<int>>();
+    if (size.size() != 2) return absl::InvalidArgumentError("key 'scene_size' must be [width, height]");
+    recording->scene_video.width = size[0];
+    recording->scene_video.height = size[1];
+  }
   if (j.contains("scene_camera") && !j["scene_camera"].is_null()) {
     A3D_ASSIGN_OR_RETURN(Camera camera, CameraFromJson(j["scene_camera"]));
     recording->scene_camera = camera;
@@ -329,6 +335,9 @@ json MetadataToJson(const Recording& recording, const std::string& video_name) {
             {"device", recording.device},
             {"scene_camera", recording.scene_camera ? CameraToJson(*recording.scene_camera) : json()},
             {"scene_video", video_name.empty() ? json() : json(video_name)},
+            {"scene_size", recording.scene_video.width > 0
+                               ? json::array({recording.scene_video.width, recording.scene_video.height})
+                               : json()},
             {"metadata", recording.metadata}};
   json streams = json::array();
   for (const ExtraStream& stream : recording.streams) {

@@ -21,6 +21,8 @@ Recording MakeRecording() {
   camera.model = CameraModelType::kOpenCvFisheye;
   camera.distortion = {0.1, -0.02, 0.003, -0.0004};
   recording.scene_camera = camera;
+  recording.scene_video.width = 1280;
+  recording.scene_video.height = 960;
   for (int i = 0; i < 50; ++i) {
     GazeSample sample;
     sample.timestamp_ns = 1'000'000'000'000 + int64_t{33'333'333} * i;
@@ -66,6 +68,8 @@ TEST(NeutralRecording, RoundTripKeepsEverything) {
   ASSERT_TRUE(read->scene_camera.has_value());
   EXPECT_EQ(read->scene_camera->model, CameraModelType::kOpenCvFisheye);
   EXPECT_EQ(read->scene_camera->distortion, original.scene_camera->distortion);
+  EXPECT_EQ(read->scene_video.width, 1280);
+  EXPECT_EQ(read->scene_video.height, 960);
   ASSERT_EQ(read->streams.size(), 1u);
   EXPECT_EQ(read->streams[0].columns, original.streams[0].columns);
   EXPECT_TRUE(std::isnan(read->streams[0].values[2]));

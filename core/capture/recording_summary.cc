@@ -10,6 +10,12 @@ using json = nlohmann::json;
 
 namespace {
 
+// nullopt when the image size is unknown.
+std::optional<bool> InsideImage(const SceneVideo& video, const Eigen::Vector2d& pixel) {
+  if (video.width <= 0) return std::nullopt;
+  return pixel.x() >= -0.5 && pixel.y() >= -0.5 && pixel.x() < video.width - 0.5 && pixel.y() < video.height - 0.5;
+}
+
 GazeSummary SummarizeGaze(const Recording& recording) {
   GazeSummary summary;
   std::vector<int64_t> timestamps;
@@ -19,9 +25,7 @@ GazeSummary SummarizeGaze(const Recording& recording) {
     sample.valid ? ++summary.valid : ++summary.invalid;
     if (sample.left) ++summary.with_left_eye;
     if (sample.right) ++summary.with_right_eye;
-    if (sample.valid && recording.scene_camera && !recording.scene_camera->IsInImage(sample.gaze_px)) {
-      ++summary.outside_image;
-    }
+    if (sample.valid && InsideImage(recording.scene_video, sample.gaze_px) == false) ++summary.outside_image;
   }
   summary.timing = ComputeTimingStats(timestamps);
   return summary;
@@ -43,14 +47,13 @@ void AddConsistencyWarnings(const Recording& recording, RecordingSummary* summar
     summary->warnings.push_back(fmt::format(
         "scene video has {} frames but {} frame timestamps", summary->video->frame_count, frames));
   }
-  if (summary->video && recording.scene_camera &&
-      (summary->video->width != recording.scene_camera->width ||
-       summary->video->height != recording.scene_camera->height)) {
-    summary->warnings.push_back(fmt::format("scene video is {}x{} but the camera is {}x{}",
-                                            summary->video->width, summary->video->height,
-                                            recording.scene_camera->width, recording.scene_camera->height));
+  const SceneVideo& scene = recording.scene_video;
+  if (summary->video && scene.width > 0 && (summary->video->width != scene.width || summary->video->height != scene.height)) {
+    summary->warnings.push_back(fmt::format("scene video is {}x{} but the recording says {}x{}", summary->video->width,
+                                            summary->video->height, scene.width, scene.height));
   }
-  if (!recording.scene_camera) summary->warnings.push_back("no scene camera intrinsics");
+  if (scene.width == 0) summary->warnings.push_back("scene image size unknown");
+  if (!recording.scene_camera) summary->warnings.push_back("no scene camera calibration (intrinsics unknown)");
   if (recording.scene_video.video_path.empty()) summary->warnings.push_back("no scene video file");
   if (summary->gaze.outside_image > 0) {
     summary->warnings.push_back(fmt::format("{} valid gaze samples lie outside the scene image",
@@ -69,6 +72,8 @@ RecordingSummary SummarizeRecording(const Recording& recording, const std::optio
   summary.scene_video_path = recording.scene_video.video_path.string();
   summary.video = video;
   summary.scene_camera = recording.scene_camera;
+  summary.scene_width = recording.scene_video.width;
+  summary.scene_height = recording.scene_video.height;
   for (const ExtraStream& stream : recording.streams) {
     summary.streams.emplace_back(stream.name, ComputeTimingStats(stream.timestamps_ns));
   }
@@ -110,6 +115,7 @@ json RecordingSummaryToJson(const RecordingSummary& s) {
                   {"frames", s.video->frame_count}, {"codec", s.video->codec},
                   {"frames_decoded", s.video->decoded_all_frames}};
   }
+  j["scene_size"] = s.scene_width > 0 ? json::array({s.scene_width, s.scene_height}) : json();
   j["scene_camera"] = s.scene_camera ? CameraToSummaryJson(*s.scene_camera) : json();
   j["streams"] = json::object();
   for (const auto& [name, stats] : s.streams) j["streams"][name] = TimingStatsToJson(stats);
@@ -121,7 +127,7 @@ json RecordingSummaryToJson(const RecordingSummary& s) {
 
 std::string FormatTimingLine(const TimingStats& s) {
   if (s.count == 0) return "none";
-  return fmt::format("{} samples, {:.2f} Hz, {:.3f} s, {} gaps (longest interval {:.3f} s)", s.count,
+  return fmt::format("{} samples, {:.2f} Hz, {:.3f} s, gaps: {} (longest interval {:.3f} s)", s.count,
                      s.rate_hz, s.duration_s, s.gaps, s.longest_gap_s);
 }
 
@@ -144,13 +150,14 @@ std::string FormatRecordingSummaryText(const RecordingSummary& s) {
   } else {
     out += fmt::format("  scene video   {}\n", s.scene_video_path.empty() ? "not included" : s.scene_video_path);
   }
+  if (s.scene_width > 0) out += fmt::format("  scene image   {}x{}\n", s.scene_width, s.scene_height);
   if (s.scene_camera) {
     const Camera& c = *s.scene_camera;
     out += fmt::format("  camera        {} {}x{} fx={:.2f} fy={:.2f} cx={:.2f} cy={:.2f} distortion [{:.5g}]\n",
                        CameraModelName(c.model), c.width, c.height, c.fx, c.fy, c.cx, c.cy,
                        fmt::join(c.distortion, ", "));
   }
-  for (const auto& [name, stats] : s.streams) out += fmt::format("  stream {:<7}{}\n", name, FormatTimingLine(stats));
+  for (const auto& [name, stats] : s.streams) out += fmt::format("  stream        {}: {}\n", name, FormatTimingLine(stats));
   for (const auto& [kind, count] : s.event_counts) out += fmt::format("  events        {} {}\n", count, kind);
   for (const std::string& warning : s.warnings) out += fmt::format("  warning       {}\n", warning);
   return out;

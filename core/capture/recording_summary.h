@@ -32,6 +32,8 @@ struct RecordingSummary {
   TimingStats scene_frames;
   std::string scene_video_path;    // empty when the recording has no video file
   std::optional<VideoInfo> video;  // when the video was probed
+  int scene_width = 0;              // 0 when unknown
+  int scene_height = 0;
   std::optional<Camera> scene_camera;
   std::vector<std::pair<std::string, TimingStats>> streams;
   std::map<std::string, int64_t> event_counts;   // by kind

@@ -11,7 +11,8 @@ using ::testing::HasSubstr;
 TEST(RecordingSummary, CountsRatesGapsAndWarnings) {
   Recording recording;
   recording.source_format = "test";
-  recording.scene_camera = Camera::Pinhole(640, 480, 500, 500, 319.5, 239.5);
+  recording.scene_video.width = 640;  // size known, intrinsics not
+  recording.scene_video.height = 480;
   // 100 Hz gaze for 1 s with a 100 ms dropout, every 10th sample invalid, one off-image.
   for (int i = 0; i <= 100; ++i) {
     if (i > 40 && i < 50) continue;
@@ -38,7 +39,9 @@ TEST(RecordingSummary, CountsRatesGapsAndWarnings) {
   EXPECT_THAT(summary.warnings, ::testing::Contains(HasSubstr("no scene video file")));
   const nlohmann::json j = RecordingSummaryToJson(summary);
   EXPECT_EQ(j["gaze"]["valid"], 81);
-  EXPECT_EQ(j["scene_camera"]["width"], 640);
+  EXPECT_EQ(j["scene_size"][0], 640);
+  EXPECT_TRUE(j["scene_camera"].is_null());
+  EXPECT_THAT(summary.warnings, ::testing::Contains(HasSubstr("no scene camera calibration")));
   const std::string text = FormatRecordingSummaryText(summary);
   EXPECT_THAT(text, HasSubstr("81 valid, 11 invalid"));
   EXPECT_THAT(text, HasSubstr("100.00 Hz"));

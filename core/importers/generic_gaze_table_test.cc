@@ -42,10 +42,10 @@ TEST(GenericGazeTableTest, ImportsTheMobileGazeMappingSample) {
   ASSERT_EQ(frames.size(), 50u);
   EXPECT_EQ(frames[0], 92458245000);  // first row of frame 0
   EXPECT_EQ(frames[1], 92498235000);  // first row of frame 1
-  ASSERT_TRUE(recording->scene_camera.has_value());
-  EXPECT_EQ(recording->scene_camera->width, 1920);
-  EXPECT_EQ(recording->scene_camera->height, 1080);
-  EXPECT_EQ(recording->metadata.at("scene_camera_source"), "nominal");
+  EXPECT_FALSE(recording->scene_camera.has_value());  // the sample has no calibration
+  EXPECT_EQ(recording->scene_video.width, 1920);
+  EXPECT_EQ(recording->scene_video.height, 1080);
+  EXPECT_EQ(recording->metadata.at("scene_camera_source"), "none");
   EXPECT_TRUE(ValidateRecording(*recording).ok());
 }
 

@@ -224,6 +224,8 @@ absl::StatusOr<SceneGeometry> ResolveSceneGeometry(
 
 void AssignSceneCamera(const ImportOptions& options, const std::optional<Camera>& device_camera,
                        const SceneGeometry& scene, Recording* recording) {
+  recording->scene_video.width = scene.width;
+  recording->scene_video.height = scene.height;
   Camera camera;
   if (options.scene_camera) {
     camera = *options.scene_camera;
@@ -232,14 +234,11 @@ void AssignSceneCamera(const ImportOptions& options, const std::optional<Camera>
     camera = *device_camera;
     recording->metadata["scene_camera_source"] = "device";
   } else {
-    // No intrinsics anywhere: a flagged placeholder that carries the image size.
-    camera = Camera::Pinhole(scene.width, scene.height, scene.width / 2.0, scene.width / 2.0,
-                             (scene.width - 1) / 2.0, (scene.height - 1) / 2.0);
-    recording->metadata["scene_camera_source"] = "nominal";
-    A3D_LOG_WARN(
-        "no scene camera calibration: using a nominal {}x{} pinhole (90 deg horizontal "
-        "field of view); pass ImportOptions::scene_camera for metric use",
-        scene.width, scene.height);
+    // No intrinsics anywhere: keep only the image size. Inventing a camera here would let
+    // later metric stages use a guess as if it were a calibration.
+    recording->metadata["scene_camera_source"] = "none";
+    recording->scene_camera.reset();
+    return;
   }
   if (camera.width > 0 && camera.height > 0 &&
       (camera.width != scene.width || camera.height != scene.height)) {

@@ -105,10 +105,10 @@ absl::StatusOr<SceneGeometry> ResolveSceneGeometry(
     const std::optional<Camera>& device_camera,
     std::optional<std::pair<int, int>> device_default_size, absl::string_view source);
 
-// Sets recording->scene_camera: ImportOptions::scene_camera, else the device calibration,
-// else a nominal pinhole (principal point at the centre, 90 degree horizontal field of view,
-// no distortion) so consumers know the image size. The camera is rescaled to the scene size.
-// metadata["scene_camera_source"] says which one ("options", "device", "nominal").
+// Sets recording->scene_video.width/height to the scene size and recording->scene_camera to
+// ImportOptions::scene_camera, else the device calibration (rescaled to the scene size),
+// else nothing: intrinsics are never invented. metadata["scene_camera_source"] says which
+// ("options", "device", "none").
 void AssignSceneCamera(const ImportOptions& options, const std::optional<Camera>& device_camera,
                        const SceneGeometry& scene, Recording* recording);
 

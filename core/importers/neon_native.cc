@@ -27,6 +27,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/capture/video_probe.h"
 #include "core/importers/importer.h"
+#include "core/importers/importer_util.h"
 #include "core/util/file_io.h"
 #include "core/util/logging.h"
 #include "core/util/status.h"
@@ -422,22 +423,25 @@ absl::Status ReadInfo(const fs::path& dir, Recording* recording) {
   return absl::OkStatus();
 }
 
-absl::Status ReadScene(const fs::path& dir, const ImportOptions& options, Recording* recording) {
+// Frame timestamps, the video when present, the image size and the camera.
+absl::StatusOr<importer_internal::SceneGeometry> ReadScene(const fs::path& dir, const ImportOptions& options,
+                                                           Recording* recording) {
   const std::vector<fs::path> times = FindParts(dir, "Neon Scene Camera v1", R"(\.time)");
   if (!times.empty()) {
     A3D_ASSIGN_OR_RETURN(recording->scene_video.frame_timestamps_ns, ReadTimes(times[0]));
   }
-  fs::path video = options.video_path.value_or(dir / "Neon Scene Camera v1 ps1.mp4");
-  if (fs::exists(video)) {
-    A3D_ASSIGN_OR_RETURN(VideoInfo info, ProbeVideo(video));
-    recording->scene_video.video_path = video;
-    if (recording->scene_camera && (info.width != recording->scene_camera->width)) {
-      recording->scene_camera = recording->scene_camera->Scaled(info.width, info.height);
-    }
-  } else if (options.video_path) {
-    return absl::NotFoundError(absl::StrCat(video.string(), ": scene video not found"));
+  std::optional<fs::path> video = options.video_path;
+  if (!video && fs::exists(dir / "Neon Scene Camera v1 ps1.mp4")) video = dir / "Neon Scene Camera v1 ps1.mp4";
+  std::optional<Camera> device_camera;
+  if (fs::exists(dir / "calibration.bin")) {
+    A3D_ASSIGN_OR_RETURN(device_camera, ReadSceneCalibration(dir / "calibration.bin"));
   }
-  return absl::OkStatus();
+  A3D_ASSIGN_OR_RETURN(importer_internal::SceneGeometry scene,
+                       importer_internal::ResolveSceneGeometry(video, options, device_camera,
+                                                               std::pair(kNeonSceneWidth, kNeonSceneHeight),
+                                                               ToAbsl(dir.string())));
+  importer_internal::AssignSceneCamera(options, device_camera, scene, recording);
+  return scene;
 }
 
 }  // namespace
@@ -448,22 +452,14 @@ absl::StatusOr<Recording> ImportNeonNative(const fs::path& dir, const ImportOpti
   Recording recording;
   recording.source_format = "neon";
   A3D_RETURN_IF_ERROR(ReadInfo(dir, &recording));
-  if (options.scene_camera) {
-    recording.scene_camera = options.scene_camera;
-  } else if (fs::exists(dir / "calibration.bin")) {
-    A3D_ASSIGN_OR_RETURN(recording.scene_camera, ReadSceneCalibration(dir / "calibration.bin"));
-  }
+  A3D_ASSIGN_OR_RETURN(const importer_internal::SceneGeometry scene, ReadScene(dir, options, &recording));
   A3D_ASSIGN_OR_RETURN(recording.gaze, ReadGaze(dir));
   A3D_RETURN_IF_ERROR(AttachEyeStates(dir, &recording.gaze));
-  A3D_RETURN_IF_ERROR(ReadScene(dir, options, &recording));
   A3D_RETURN_IF_ERROR(AddImuStream(dir, &recording));
   A3D_RETURN_IF_ERROR(AddEvents(dir, "blinks", &recording));
   A3D_RETURN_IF_ERROR(AddEvents(dir, "fixations", &recording));
   A3D_RETURN_IF_ERROR(AddMarkers(dir, &recording));
-  std::stable_sort(recording.events.begin(), recording.events.end(),
-                   [](const RecordingEvent& a, const RecordingEvent& b) { return a.start_ns < b.start_ns; });
-  A3D_RETURN_IF_ERROR(Annotate(ValidateRecording(recording), dir.string()));
-  return recording;
+  return importer_internal::FinishRecording(scene, ToAbsl(dir.string()), std::move(recording));
 }
 
 }  // namespace a3d

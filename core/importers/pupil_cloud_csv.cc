@@ -14,6 +14,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/capture/video_probe.h"
 #include "core/importers/importer.h"
+#include "core/importers/importer_util.h"
 #include "core/util/delimited_text.h"
 #include "core/util/file_io.h"
 #include "core/util/status.h"
@@ -83,26 +84,27 @@ std::optional<fs::path> FindVideo(const fs::path& dir) {
   return std::nullopt;
 }
 
-absl::Status ReadScene(const fs::path& dir, const ImportOptions& options, Recording* recording) {
+// Frame timestamps, the video when present, the image size and the camera.
+absl::StatusOr<importer_internal::SceneGeometry> ReadScene(const fs::path& dir, const ImportOptions& options,
+                                                           Recording* recording) {
   A3D_ASSIGN_OR_RETURN(DelimitedTable frames, DelimitedTable::Read(dir / "world_timestamps.csv", {.delimiter = ','}));
   A3D_ASSIGN_OR_RETURN(recording->scene_video.frame_timestamps_ns,
                        ReadTimestampColumn(frames, "timestamp [ns]", /*strictly_increasing=*/true));
-  int width = kDefaultWidth, height = kDefaultHeight;
   const std::optional<fs::path> video = options.video_path ? options.video_path : FindVideo(dir);
-  if (video) {
-    A3D_ASSIGN_OR_RETURN(VideoInfo info, ProbeVideo(*video));
-    recording->scene_video.video_path = *video;
-    width = info.width;
-    height = info.height;
-  } else {
-    recording->metadata["scene_size_source"] = "Neon default 1600x1200 (no video in the export)";
+  if (!video) recording->metadata["scene_size_source"] = "Neon default 1600x1200 (no video in the export)";
+  std::optional<Camera> device_camera;
+  if (fs::exists(dir / "scene_camera.json")) {
+    // scene_camera.json has no size; the Neon size is right for it and AssignSceneCamera
+    // rescales it when the exported video says otherwise.
+    A3D_ASSIGN_OR_RETURN(device_camera,
+                         ReadSceneCameraJson(dir / "scene_camera.json", kDefaultWidth, kDefaultHeight));
   }
-  if (options.scene_camera) {
-    recording->scene_camera = options.scene_camera;
-  } else if (fs::exists(dir / "scene_camera.json")) {
-    A3D_ASSIGN_OR_RETURN(recording->scene_camera, ReadSceneCameraJson(dir / "scene_camera.json", width, height));
-  }
-  return absl::OkStatus();
+  A3D_ASSIGN_OR_RETURN(importer_internal::SceneGeometry scene,
+                       importer_internal::ResolveSceneGeometry(video, options, device_camera,
+                                                               std::pair(kDefaultWidth, kDefaultHeight),
+                                                               ToAbsl(dir.string())));
+  importer_internal::AssignSceneCamera(options, device_camera, scene, recording);
+  return scene;
 }
 
 // ------------------------------------------------------------------ gaze
@@ -276,7 +278,7 @@ absl::StatusOr<Recording> ImportPupilCloudCsv(const fs::path& dir, const ImportO
   Recording recording;
   recording.source_format = "pupil_cloud";
   ReadInfo(dir / "info.json", &recording);
-  A3D_RETURN_IF_ERROR(ReadScene(dir, options, &recording));
+  A3D_ASSIGN_OR_RETURN(const importer_internal::SceneGeometry scene, ReadScene(dir, options, &recording));
   A3D_ASSIGN_OR_RETURN(recording.gaze, ReadGaze(dir / "gaze.csv"));
   A3D_RETURN_IF_ERROR(AttachEyeStates(dir / "3d_eye_states.csv", &recording.gaze));
   A3D_RETURN_IF_ERROR(AddImu(dir / "imu.csv", &recording));
@@ -284,10 +286,7 @@ absl::StatusOr<Recording> ImportPupilCloudCsv(const fs::path& dir, const ImportO
   A3D_RETURN_IF_ERROR(AddIntervals(dir / "fixations.csv", "fixation", &recording));
   A3D_RETURN_IF_ERROR(AddIntervals(dir / "saccades.csv", "saccade", &recording));
   A3D_RETURN_IF_ERROR(AddMarkers(dir / "events.csv", &recording));
-  std::stable_sort(recording.events.begin(), recording.events.end(),
-                   [](const RecordingEvent& a, const RecordingEvent& b) { return a.start_ns < b.start_ns; });
-  A3D_RETURN_IF_ERROR(Annotate(ValidateRecording(recording), dir.string()));
-  return recording;
+  return importer_internal::FinishRecording(scene, ToAbsl(dir.string()), std::move(recording));
 }
 
 }  // namespace a3d

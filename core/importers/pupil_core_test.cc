@@ -142,7 +142,9 @@ TEST(PupilCoreTest, UsesTheWorldVideoAndFramesFromWorldIndex) {
   auto recording = ImportPupilCoreExport(pupil.export_dir(), ImportOptions());
   ASSERT_TRUE(recording.ok()) << recording.status();
   EXPECT_NEAR(recording->gaze[0].gaze_px.x(), 0.4 * 128 - 0.5, 1e-9);
-  EXPECT_EQ(recording->metadata.at("scene_camera_source"), "nominal");
+  EXPECT_EQ(recording->metadata.at("scene_camera_source"), "none");
+  EXPECT_FALSE(recording->scene_camera.has_value());
+  EXPECT_EQ(recording->scene_video.width, 128);
   // Frames 0, 2, 4, ... are referenced by gaze rows; odd ones are interpolated.
   const auto& frames = recording->scene_video.frame_timestamps_ns;
   ASSERT_EQ(frames.size(), 24u);

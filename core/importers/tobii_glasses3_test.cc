@@ -146,14 +146,15 @@ TEST(TobiiGlasses3Test, UsesTheSceneVideoForSizeAndFrames) {
   EXPECT_NEAR(recording->scene_camera->fx, 912.5 / 10, 1e-9);
 }
 
-TEST(TobiiGlasses3Test, NominalCameraWithoutCalibration) {
+TEST(TobiiGlasses3Test, NoCameraWithoutCalibrationButTheImageSizeIsKnown) {
   G3Folder folder;
   fs::remove(folder / "recording.g3");
   auto recording = ImportTobiiGlasses3(folder.path(), ImportOptions());
   ASSERT_TRUE(recording.ok()) << recording.status();
-  EXPECT_EQ(recording->metadata.at("scene_camera_source"), "nominal");
-  EXPECT_EQ(recording->scene_camera->width, 1920);
-  EXPECT_EQ(recording->scene_camera->height, 1080);
+  EXPECT_EQ(recording->metadata.at("scene_camera_source"), "none");
+  EXPECT_FALSE(recording->scene_camera.has_value());
+  EXPECT_EQ(recording->scene_video.width, 1920);
+  EXPECT_EQ(recording->scene_video.height, 1080);
 }
 
 TEST(TobiiGlasses3CorruptionTest, NaNInAValidSample) {
