@@ -283,24 +283,14 @@ void AppendLine(std::string_view label, std::string_view value, std::string* tex
 }  // namespace
 
 StreamSummary SummarizeTimestamps(const std::vector<int64_t>& timestamps_ns) {
+  // The statistics themselves are the ones every stream gets (core/util/timing_stats.h).
+  const TimingStats stats = ComputeTimingStats(timestamps_ns);
   StreamSummary summary;
-  summary.count = static_cast<int64_t>(timestamps_ns.size());
-  if (timestamps_ns.size() < 2) return summary;
-  summary.duration_s = (timestamps_ns.back() - timestamps_ns.front()) / kNsPerSecond;
-  std::vector<int64_t> intervals_ns;
-  for (size_t i = 1; i < timestamps_ns.size(); ++i) {
-    intervals_ns.push_back(timestamps_ns[i] - timestamps_ns[i - 1]);
-  }
-  std::vector<int64_t> sorted = intervals_ns;
-  std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
-  const double median_ns = static_cast<double>(sorted[sorted.size() / 2]);
-  if (median_ns <= 0) return summary;
-  summary.rate_hz = kNsPerSecond / median_ns;
-  for (int64_t interval_ns : intervals_ns) {
-    if (interval_ns <= kGapFactor * median_ns) continue;
-    ++summary.gap_count;
-    summary.longest_gap_s = std::max(summary.longest_gap_s, interval_ns / kNsPerSecond);
-  }
+  summary.count = stats.count;
+  summary.rate_hz = stats.rate_hz;
+  summary.duration_s = stats.duration_s;
+  summary.gap_count = stats.gaps;
+  summary.longest_gap_s = stats.gaps > 0 ? stats.longest_gap_s : 0.0;
   return summary;
 }
 
