@@ -14,6 +14,8 @@ Recording MakeHourRecording(int samples) {
   Recording recording;
   recording.source_format = "bench";
   recording.scene_camera = Camera::Pinhole(1600, 1200, 888.4, 888.4, 805.1, 618.6);
+  recording.scene_video.width = 1600;
+  recording.scene_video.height = 1200;
   std::mt19937 rng(7);
   std::normal_distribution<double> noise(0, 30);
   for (int i = 0; i < samples; ++i) {
@@ -39,7 +41,8 @@ void BM_WriteNeutral(benchmark::State& state) {
   const Recording recording = MakeHourRecording(static_cast<int>(state.range(0)));
   const std::filesystem::path dir = BenchDir();
   for (auto _ : state) {
-    if (!WriteNeutralRecording(recording, dir, {.overwrite = true}).ok()) state.SkipWithError("write failed");
+    const absl::Status status = WriteNeutralRecording(recording, dir, {.overwrite = true});
+    if (!status.ok()) state.SkipWithError(std::string(status.message()).c_str());
   }
   std::filesystem::remove_all(dir);
   state.SetItemsProcessed(state.iterations() * state.range(0));
@@ -47,8 +50,9 @@ void BM_WriteNeutral(benchmark::State& state) {
 
 void BM_ReadNeutral(benchmark::State& state) {
   const std::filesystem::path dir = BenchDir();
-  if (!WriteNeutralRecording(MakeHourRecording(static_cast<int>(state.range(0))), dir).ok()) {
-    state.SkipWithError("write failed");
+  const absl::Status written = WriteNeutralRecording(MakeHourRecording(static_cast<int>(state.range(0))), dir);
+  if (!written.ok()) {
+    state.SkipWithError(std::string(written.message()).c_str());
     return;
   }
   for (auto _ : state) {

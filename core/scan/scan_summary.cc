@@ -322,6 +322,7 @@ absl::StatusOr<ScanSummary> SummarizeScan(const RgbdScan& scan) {
 nlohmann::json ScanSummaryToJson(const ScanSummary& summary) {
   const ImageFileCheck& files = summary.image_files;
   nlohmann::json json;
+  json["kind"] = "scan";
   json["root"] = summary.root;
   json["layout"] = std::string(ScanLayoutName(summary.layout));
   json["colour"] = StreamToJson(summary.rgb);
