@@ -9,3 +9,11 @@ if(A3D_BUILD_TESTS)
   target_compile_definitions(cli_test PRIVATE A3D_BINARY="$<TARGET_FILE:a3d>")
   add_dependencies(cli_test a3d)
 endif()
+
+# Minutes-long robustness sweep over truncated copies of the real samples (label "long",
+# excluded from the default suite): ctest --test-dir build -L long
+if(A3D_BUILD_TESTS)
+  add_test(NAME truncation_sweep
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/truncation_sweep.sh $<TARGET_FILE:a3d> ${A3D_SHARED_DATA_DIR})
+  set_tests_properties(truncation_sweep PROPERTIES LABELS long TIMEOUT 3600)
+endif()
