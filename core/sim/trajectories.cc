@@ -1,0 +1,173 @@
+#include "core/sim/trajectories.h"
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "absl/strings/str_cat.h"
+#include "core/util/status.h"
+
+namespace a3d::sim {
+namespace {
+
+constexpr int64_t kSampleStepNs = 10'000'000;  // 100 Hz pose samples
+
+// Smooth 0 -> 1 blend (smoothstep) so turns have no velocity jumps.
+double Smooth(double t) {
+  t = std::clamp(t, 0.0, 1.0);
+  return t * t * (3 - 2 * t);
+}
+
+}  // namespace
+
+Rigid3d LookAt(const Eigen::Vector3d& eye_world, const Eigen::Vector3d& target_world) {
+  const Eigen::Vector3d forward = (target_world - eye_world).normalized();
+  Eigen::Vector3d right = forward.cross(Eigen::Vector3d::UnitZ());
+  if (right.norm() < 1e-9) right = Eigen::Vector3d::UnitX();  // looking straight up/down
+  right.normalize();
+  const Eigen::Vector3d down = forward.cross(right);
+  Eigen::Matrix3d rotation;
+  rotation << right, down, forward;  // columns: camera axes in world
+  return Rigid3d(Eigen::Quaterniond(rotation), eye_world);
+}
+
+Rigid3d PoseTrack::Pose(int64_t timestamp_ns) const {
+  if (samples_.empty()) return Rigid3d();
+  if (timestamp_ns <= samples_.front().timestamp_ns) return samples_.front().world_from_camera;
+  if (timestamp_ns >= samples_.back().timestamp_ns) return samples_.back().world_from_camera;
+  const auto after = std::upper_bound(samples_.begin(), samples_.end(), timestamp_ns,
+                                      [](int64_t t, const TimedPose& p) { return t < p.timestamp_ns; });
+  const auto before = after - 1;
+  const double fraction = static_cast<double>(timestamp_ns - before->timestamp_ns) /
+                          static_cast<double>(after->timestamp_ns - before->timestamp_ns);
+  return Interpolate(before->world_from_camera, after->world_from_camera, fraction);
+}
+
+Eigen::Vector3d RoiCentre(const SimRoi& roi) {
+  Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+  for (const Eigen::Vector3f& corner : roi.corners_world) sum += corner;
+  return (sum / 4).cast<double>();
+}
+
+absl::Status ScanPathOptions::Validate() const {
+  if (!(speed_m_s > 0)) return absl::InvalidArgumentError("scan 'speed_m_s' must be > 0");
+  if (!(height_m > 0)) return absl::InvalidArgumentError("scan 'height_m' must be > 0");
+  if (!(sweep_period_s > 0)) return absl::InvalidArgumentError("scan 'sweep_period_s' must be > 0");
+  if (passes < 1) return absl::InvalidArgumentError("scan 'passes' must be >= 1");
+  return absl::OkStatus();
+}
+
+absl::StatusOr<PoseTrack> MakeScanPath(const SimScene& scene, const ScanPathOptions& options) {
+  A3D_RETURN_IF_ERROR(options.Validate());
+  if (scene.aisle_paths.empty()) return absl::InvalidArgumentError("scene has no aisles to scan");
+  std::vector<TimedPose> samples;
+  int64_t t = options.start_ns;
+  double sweep_phase = 0;
+  for (const auto& aisle : scene.aisle_paths) {
+    const Eigen::Vector2d a = aisle.front().cast<double>(), b = aisle.back().cast<double>();
+    const double length = (b - a).norm();
+    const Eigen::Vector2d along = (b - a) / length, left(-along.y(), along.x());
+    for (int pass = 0; pass < options.passes; ++pass) {
+      const bool forward = pass % 2 == 0;
+      const int steps = static_cast<int>(length / options.speed_m_s / (kSampleStepNs * 1e-9));
+      for (int i = 0; i <= steps; ++i, t += kSampleStepNs) {
+        const double s = forward ? double(i) / steps : 1.0 - double(i) / steps;
+        const Eigen::Vector2d p = a + s * (b - a);
+        sweep_phase += 2 * M_PI * (kSampleStepNs * 1e-9) / options.sweep_period_s;
+        // Look at one shelf row, then the other, slightly ahead in walking direction.
+        const double side = std::sin(sweep_phase);
+        const Eigen::Vector2d heading = forward ? along : -along;
+        const Eigen::Vector2d look = p + 0.5 * heading + 1.0 * side * left;
+        const double bob = 0.015 * std::sin(2 * M_PI * 1.8 * (t - options.start_ns) * 1e-9);
+        const Eigen::Vector3d eye(p.x(), p.y(), options.height_m + bob);
+        const Eigen::Vector3d target(look.x(), look.y(), options.height_m - 0.35 + 0.25 * std::cos(sweep_phase * 0.7));
+        samples.push_back({t, LookAt(eye, target)});
+      }
+    }
+  }
+  return PoseTrack(std::move(samples));
+}
+
+absl::Status ParticipantOptions::Validate() const {
+  if (targets < 1) return absl::InvalidArgumentError("participant 'targets' must be >= 1");
+  if (distractors_per_target < 0) return absl::InvalidArgumentError("participant 'distractors_per_target' must be >= 0");
+  if (!(walk_speed_m_s > 0)) return absl::InvalidArgumentError("participant 'walk_speed_m_s' must be > 0");
+  if (!(dwell_s > 0)) return absl::InvalidArgumentError("participant 'dwell_s' must be > 0");
+  if (!(eye_height_m > 0)) return absl::InvalidArgumentError("participant 'eye_height_m' must be > 0");
+  return absl::OkStatus();
+}
+
+namespace {
+
+// Where on the aisle centre line the participant stands to look at `roi`.
+Eigen::Vector2d StandingPoint(const SimScene& scene, const SimRoi& roi) {
+  const Eigen::Vector3d centre = RoiCentre(roi);
+  const auto* best = &scene.aisle_paths.front();
+  double best_distance = 1e9;
+  for (const auto& aisle : scene.aisle_paths) {
+    const double distance = std::abs(aisle.front().y() - centre.y());
+    if (distance < best_distance) best_distance = distance, best = &aisle;
+  }
+  return {centre.x() - 0.3, best->front().y()};
+}
+
+// Appends 100 Hz head samples walking from `from` to `to` while looking at `look_at`.
+int64_t Walk(const Eigen::Vector2d& from, const Eigen::Vector2d& to, const Eigen::Vector3d& look_from,
+             const Eigen::Vector3d& look_to, double speed, double height, int64_t t, std::vector<TimedPose>* samples) {
+  const double distance = (to - from).norm();
+  const int steps = std::max(1, static_cast<int>(distance / speed / (kSampleStepNs * 1e-9)));
+  for (int i = 0; i < steps; ++i, t += kSampleStepNs) {
+    const double s = Smooth(double(i) / steps);
+    const Eigen::Vector2d p = from + s * (to - from);
+    const double bob = 0.02 * std::sin(2 * M_PI * 1.9 * i * kSampleStepNs * 1e-9);
+    const Eigen::Vector3d look = look_from + Smooth(std::min(1.0, 2.0 * i / steps)) * (look_to - look_from);
+    samples->push_back({t, LookAt({p.x(), p.y(), height + bob}, look)});
+  }
+  return t;
+}
+
+}  // namespace
+
+absl::StatusOr<ParticipantPlan> MakeParticipantPlan(const SimScene& scene, const ParticipantOptions& options) {
+  A3D_RETURN_IF_ERROR(options.Validate());
+  if (scene.rois.size() < static_cast<size_t>(options.targets)) {
+    return absl::InvalidArgumentError(absl::StrCat("participant wants ", options.targets, " targets but the scene has ",
+                                                   scene.rois.size(), " ROIs"));
+  }
+  std::mt19937 rng(options.seed);
+  std::vector<int> order(scene.rois.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+  std::shuffle(order.begin(), order.end(), rng);
+  std::vector<const SimRoi*> searched;
+  for (int i = 0; i < options.targets; ++i) searched.push_back(&scene.rois[order[i]]);
+  std::sort(searched.begin(), searched.end(), [](const SimRoi* a, const SimRoi* b) { return RoiCentre(*a).x() < RoiCentre(*b).x(); });
+
+  ParticipantPlan plan;
+  std::vector<TimedPose> samples;
+  int64_t t = options.start_ns;
+  Eigen::Vector2d position = scene.aisle_paths.front().front().cast<double>();
+  Eigen::Vector3d looking_at(position.x() + 2.0, position.y(), options.eye_height_m - 0.3);
+  std::uniform_real_distribution<double> jitter(-0.05, 0.05);
+  for (const SimRoi* roi : searched) {
+    const Eigen::Vector2d stand = StandingPoint(scene, *roi);
+    const Eigen::Vector3d centre = RoiCentre(*roi);
+    // On the way: glance at packages near the path (distractors), then the target.
+    for (int d = 0; d < options.distractors_per_target; ++d) {
+      const SimRoi& other = scene.rois[order[(options.targets + d + 3 * plan.targets.size()) % order.size()]];
+      plan.targets.push_back({RoiCentre(other) + Eigen::Vector3d(jitter(rng), 0, jitter(rng)), t, -1});
+    }
+    const int64_t walk_start = t;
+    t = Walk(position, stand, looking_at, centre, options.walk_speed_m_s, options.eye_height_m, t, &samples);
+    plan.targets.push_back({centre, walk_start + (t - walk_start) / 2, roi->id});
+    t = Walk(stand, stand + Eigen::Vector2d(0.05, 0), centre, centre, 0.05 / options.dwell_s, options.eye_height_m, t,
+             &samples);
+    position = stand + Eigen::Vector2d(0.05, 0);
+    looking_at = centre;
+    plan.searched_roi_ids.push_back(roi->id);
+  }
+  samples.push_back({t, samples.back().world_from_camera});
+  plan.head = PoseTrack(std::move(samples));
+  return plan;
+}
+
+}  // namespace a3d::sim
