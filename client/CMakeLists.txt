@@ -5,3 +5,11 @@ target_link_libraries(a3d_client_commands PUBLIC a3d_importers a3d_scan PRIVATE 
 
 add_executable(a3d a3d_main.cc)
 target_link_libraries(a3d PRIVATE a3d_client_commands CLI11::CLI11)
+
+if(TARGET a3d_sim)
+  add_executable(a3d-sim a3d_sim_main.cc)
+  target_link_libraries(a3d-sim PRIVATE a3d_sim CLI11::CLI11)
+endif()
+
+add_executable(a3d-eval a3d_eval_main.cc)
+target_link_libraries(a3d-eval PRIVATE a3d_eval CLI11::CLI11)

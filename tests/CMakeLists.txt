@@ -17,3 +17,11 @@ if(A3D_BUILD_TESTS)
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/truncation_sweep.sh $<TARGET_FILE:a3d> ${A3D_SHARED_DATA_DIR})
   set_tests_properties(truncation_sweep PROPERTIES LABELS long TIMEOUT 3600)
 endif()
+
+# End-to-end tests of the a3d-eval binary (its self-check on a small synthetic data set).
+a3d_test(NAME eval_cli_test SOURCES eval_cli_test.cc ${PROJECT_SOURCE_DIR}/core/eval/eval_testing.cc
+         DEPS a3d_eval LABELS e2e)
+if(A3D_BUILD_TESTS)
+  target_compile_definitions(eval_cli_test PRIVATE A3D_EVAL_BINARY="$<TARGET_FILE:a3d-eval>")
+  add_dependencies(eval_cli_test a3d-eval)
+endif()

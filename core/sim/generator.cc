@@ -1,6 +1,9 @@
 #include "core/sim/generator.h"
 
 #include <cmath>
+#include <deque>
+#include <future>
+#include <mutex>
 #include <random>
 
 #include <fmt/format.h>
@@ -75,47 +78,83 @@ struct ScanResult {
   cv::Mat preview_colour, preview_depth;
 };
 
+// Encodes and writes frames on a worker thread while the next frame renders; at most
+// `kMaxPending` frames wait, so memory stays bounded.
+class AsyncWriter {
+ public:
+  ~AsyncWriter() { (void)Drain(); }
+  absl::Status Submit(std::function<absl::Status()> job) {
+    constexpr size_t kMaxPending = 3;
+    pending_.push_back(std::async(std::launch::async, std::move(job)));
+    if (pending_.size() < kMaxPending) return absl::OkStatus();
+    absl::Status status = pending_.front().get();
+    pending_.pop_front();
+    return status;
+  }
+  absl::Status Drain() {
+    absl::Status first;
+    for (auto& future : pending_) {
+      absl::Status status = future.get();
+      if (first.ok()) first = status;
+    }
+    pending_.clear();
+    return first;
+  }
+
+ private:
+  std::deque<std::future<absl::Status>> pending_;
+};
+
 absl::Status RenderScanFrames(Context& ctx, const PoseTrack& path, RgbdScan* scan, ScanResult* result) {
   const std::vector<int64_t> times = FrameTimes(path.start_ns(), path.end_ns(), ctx.config.scan.rate_hz);
   const RenderOptions options = WithSupersampling(ctx.config.scan.supersampling);
+  AsyncWriter writer;
+  std::mutex seen_mutex;
   for (size_t k = 0; k < times.size(); ++k) {
     A3D_RETURN_IF_ERROR(ctx.progress.CheckCancelled("scan rendering"));
     const Rigid3d world_from_camera = path.Pose(times[k]);
-    const RenderedFrame frame = ctx.renderer.Render(ctx.config.scan.camera, world_from_camera, options);
-    const cv::Mat depth = SimulateDepthSensor(frame.depth_m, frame.cos_incidence, ctx.config.depth,
-                                              ctx.config.seed * 7919u + static_cast<uint32_t>(k));
+    auto frame = std::make_shared<RenderedFrame>(ctx.renderer.Render(ctx.config.scan.camera, world_from_camera, options));
     const std::string stamp = FormatNsAsSeconds(times[k]);
-    A3D_RETURN_IF_ERROR(WriteImage(ctx.dir / "scan" / "rgb" / (stamp + ".png"), frame.colour_bgr));
-    A3D_RETURN_IF_ERROR(WriteImage(ctx.dir / "scan" / "depth" / (stamp + ".png"), depth));
     scan->rgb.push_back({times[k], "rgb/" + stamp + ".png"});
     scan->depth.push_back({times[k], "depth/" + stamp + ".png"});
     result->rgb_poses.push_back({times[k], world_from_camera});
-    MarkVisibleFaces(frame.face_id, depth > 0, &ctx.face_seen_by_scan);
-    if (k == times.size() / 3) {
-      result->preview_colour = frame.colour_bgr.clone();
-      result->preview_depth = depth.clone();
-    }
+    const bool keep_for_preview = k == times.size() / 3;
+    A3D_RETURN_IF_ERROR(writer.Submit([&ctx, &seen_mutex, frame, stamp, k, keep_for_preview, result]() -> absl::Status {
+      const cv::Mat depth = SimulateDepthSensor(frame->depth_m, frame->cos_incidence, ctx.config.depth,
+                                                ctx.config.seed * 7919u + static_cast<uint32_t>(k));
+      {
+        std::lock_guard<std::mutex> lock(seen_mutex);
+        MarkVisibleFaces(frame->face_id, depth > 0, &ctx.face_seen_by_scan);
+        if (keep_for_preview) {
+          result->preview_colour = frame->colour_bgr.clone();
+          result->preview_depth = depth.clone();
+        }
+      }
+      A3D_RETURN_IF_ERROR(WriteImage(ctx.dir / "scan" / "rgb" / (stamp + ".png"), frame->colour_bgr));
+      return WriteImage(ctx.dir / "scan" / "depth" / (stamp + ".png"), depth);
+    }));
     ctx.progress.Report(0.6 * (k + 1) / times.size(), "scan frames");
   }
-  return absl::OkStatus();
+  return writer.Drain();
 }
 
 absl::Status RenderHdFrames(Context& ctx, const PoseTrack& path, RgbdScan* scan, ScanResult* result) {
   const HdStreamConfig& hd = ctx.config.hd;
   const RenderOptions options = WithSupersampling(hd.supersampling);
-  HdColourStream stream{hd.camera, hd.rgb_from_hd, {}, "hd_rgb.txt"};
+  HdColourStream stream{hd.camera, hd.rgb_from_hd, "hd_rgb.txt", {}};
+  AsyncWriter writer;
   for (int64_t t : FrameTimes(path.start_ns(), path.end_ns(), hd.rate_hz)) {
     A3D_RETURN_IF_ERROR(ctx.progress.CheckCancelled("HD rendering"));
     const Rigid3d world_from_hd = path.Pose(t) * hd.rgb_from_hd;
     const RenderedFrame frame = ctx.renderer.Render(hd.camera, world_from_hd, options);
     const std::string name = "hd_rgb/" + FormatNsAsSeconds(t) + ".jpg";
-    A3D_RETURN_IF_ERROR(WriteImage(ctx.dir / "scan" / name, frame.colour_bgr));
+    A3D_RETURN_IF_ERROR(writer.Submit([path = ctx.dir / "scan" / name, image = frame.colour_bgr] { return WriteImage(path, image); }));
     stream.images.push_back({t, name});
     result->hd_poses.push_back({t, world_from_hd});
     result->hd_polygons.emplace_back(t, VisibleRoiPolygons(frame.face_id, ctx.scene.mesh));
   }
   scan->hd = std::move(stream);
-  return absl::OkStatus();
+  return writer.Drain();
 }
 
 absl::StatusOr<ScanResult> WriteScan(Context& ctx) {
@@ -227,15 +266,7 @@ struct GazeTruthRow {
   int face_id = -1, roi_id = -1;
 };
 
-std::string EventName(EyeEvent type) {
-  switch (type) {
-    case EyeEvent::kFixation: return "fixation";
-    case EyeEvent::kSaccade: return "saccade";
-    case EyeEvent::kPursuit: return "pursuit";
-    case EyeEvent::kBlink: return "blink";
-  }
-  return "unknown";
-}
+std::string EventName(EyeEvent type) { return std::string(EyeEventName(type)); }
 
 GazeEventType ToAoiEvent(EyeEvent type) {
   switch (type) {

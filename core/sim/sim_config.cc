@@ -130,7 +130,9 @@ absl::StatusOr<SimConfig> PresetConfig(const std::string& preset, uint32_t seed)
     config.shop.shelf_length_m = 4.0;
     config.shop.aisles = 1;
     config.etg.participants = 1;
-    config.etg.max_duration_s = 14;
+    config.etg.max_duration_s = 12;
+    config.scan_path.speed_m_s = 0.6;
+    config.hd.rate_hz = 5;
     config.etg.participant.targets = 3;
   } else if (preset == "paper") {
     config.shop.room_length_m = 20.0;

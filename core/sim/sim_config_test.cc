@@ -1,5 +1,7 @@
 #include "core/sim/sim_config.h"
 
+#include <opencv2/imgproc.hpp>
+
 #include "core/sim/depth_model.h"
 #include "core/sim/roi_polygons.h"
 #include "core/sim/scene_builder.h"

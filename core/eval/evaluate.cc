@@ -1,0 +1,289 @@
+#include "core/eval/evaluate.h"
+
+#include <memory>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "core/eval/aoi_compare.h"
+#include "core/eval/dataset_layout.h"
+#include "core/eval/gaze_metrics.h"
+#include "core/eval/localization_metrics.h"
+#include "core/eval/metrics_json.h"
+#include "core/eval/result_tables.h"
+#include "core/eval/roi3d_metrics.h"
+#include "core/mesh/ply_io.h"
+#include "core/scan/tum_format.h"
+#include "core/util/status.h"
+
+namespace a3d {
+namespace fs = std::filesystem;
+namespace {
+
+using Json = nlohmann::json;
+
+bool Exists(const fs::path& path) {
+  std::error_code error;
+  return fs::exists(path, error);
+}
+
+// The true scene, loaded once for the mesh and 3D ROI sections.
+struct TrueScene {
+  TriangleMesh mesh;
+  std::unique_ptr<RaycastScene> raycast;
+  std::vector<double> face_areas_m2;
+};
+
+// Splits the true participants into those with a result file and those without.
+class ParticipantFiles {
+ public:
+  template <typename PathOf>
+  ParticipantFiles(const std::vector<std::string>& participants, PathOf path_of) {
+    for (const std::string& participant : participants) {
+      (Exists(path_of(participant)) ? present_ : missing_).push_back(participant);
+    }
+  }
+  const std::vector<std::string>& present() const { return present_; }
+  const std::vector<std::string>& missing() const { return missing_; }
+
+ private:
+  std::vector<std::string> present_;
+  std::vector<std::string> missing_;
+};
+
+class Evaluator {
+ public:
+  Evaluator(const fs::path& data_dir, const fs::path& results_dir, const EvaluationOptions& options)
+      : truth_(data_dir), results_(results_dir), options_(options) {}
+
+  absl::StatusOr<Json> Run() {
+    A3D_RETURN_IF_ERROR(options_.Validate());
+    if (!Exists(results_.dir)) {
+      return absl::NotFoundError(absl::StrCat(results_.dir.string(), ": no such folder"));
+    }
+    A3D_RETURN_IF_ERROR(EvaluateSlam());
+    A3D_RETURN_IF_ERROR(EvaluateMesh());
+    A3D_RETURN_IF_ERROR(EvaluateLocalization());
+    A3D_RETURN_IF_ERROR(EvaluateGaze());
+    A3D_RETURN_IF_ERROR(EvaluateRoi2d());
+    A3D_RETURN_IF_ERROR(EvaluateRoi3d());
+    A3D_RETURN_IF_ERROR(EvaluateAoi());
+    if (output_.empty()) {
+      return absl::NotFoundError(absl::StrCat(
+          results_.dir.string(), ": no results to evaluate (looked for slam/trajectory.txt, "
+          "mesh/mesh.ply, localization/, gaze/, roi2d/detections.csv, roi3d/auto.csv, "
+          "roi3d/manual.csv, aoi/aoi_stats.json)"));
+    }
+    output_["alignment"] = {{"source", alignment_source_},
+                            {"truth_from_results", ToJson(truth_from_results_)}};
+    return output_;
+  }
+
+ private:
+  absl::Status EvaluateSlam() {
+    if (!Exists(results_.slam_trajectory)) return absl::OkStatus();
+    A3D_ASSIGN_OR_RETURN(const std::vector<TimedPose> estimated,
+                         ReadTumTrajectory(results_.slam_trajectory));
+    A3D_ASSIGN_OR_RETURN(const std::vector<TimedPose> truth, ReadTumTrajectory(truth_.scan_trajectory));
+    absl::StatusOr<TrajectoryErrors> errors =
+        ComputeTrajectoryErrors(estimated, truth, options_.trajectory);
+    if (!errors.ok()) return Annotate(errors.status(), results_.slam_trajectory.string());
+    output_["slam"] = ToJson(*errors);
+    if (options_.align_to_slam_trajectory) {
+      truth_from_results_ = errors->truth_from_estimate;
+      alignment_source_ = "slam/trajectory.txt";
+    }
+    return absl::OkStatus();
+  }
+
+  absl::StatusOr<const TrueScene*> Truth() {
+    if (true_scene_) return &*true_scene_;
+    TrueScene scene;
+    A3D_ASSIGN_OR_RETURN(scene.mesh, ReadPly(truth_.scene_ply));
+    A3D_ASSIGN_OR_RETURN(scene.raycast, RaycastScene::Create(scene.mesh));
+    scene.face_areas_m2 = FaceAreas(scene.mesh);
+    true_scene_ = std::move(scene);
+    return &*true_scene_;
+  }
+
+  // OUT/mesh/mesh.ply in the true world frame; nullptr when OUT has no mesh.
+  absl::StatusOr<const TriangleMesh*> ResultMesh() {
+    if (!Exists(results_.mesh_ply)) return nullptr;
+    if (!result_mesh_) {
+      A3D_ASSIGN_OR_RETURN(const TriangleMesh mesh, ReadPly(results_.mesh_ply));
+      result_mesh_ = TransformMesh(mesh, truth_from_results_);
+    }
+    return &*result_mesh_;
+  }
+
+  absl::Status EvaluateMesh() {
+    A3D_ASSIGN_OR_RETURN(const TriangleMesh* mesh, ResultMesh());
+    if (mesh == nullptr) return absl::OkStatus();
+    A3D_ASSIGN_OR_RETURN(const TrueScene* truth, Truth());
+    absl::StatusOr<MeshMetrics> metrics =
+        ComputeMeshMetrics(*mesh, truth->mesh, *truth->raycast, options_.mesh);
+    if (!metrics.ok()) return Annotate(metrics.status(), results_.mesh_ply.string());
+    output_["mesh"] = ToJson(*metrics);
+    return absl::OkStatus();
+  }
+
+  absl::StatusOr<const std::vector<std::string>*> Participants() {
+    if (!participants_) {
+      A3D_ASSIGN_OR_RETURN(participants_, truth_.Participants());
+    }
+    return &*participants_;
+  }
+
+  absl::Status EvaluateLocalization() {
+    if (!Exists(results_.localization_dir)) return absl::OkStatus();
+    A3D_ASSIGN_OR_RETURN(const std::vector<std::string>* participants, Participants());
+    const ParticipantFiles files(*participants, [&](const std::string& p) {
+      return results_.CameraTrajectory(p);
+    });
+    LocalizationMetrics all;
+    Json per_participant = Json::object();
+    for (const std::string& participant : *participants) {
+      A3D_ASSIGN_OR_RETURN(const std::vector<TimedPose> truth,
+                           ReadTumTrajectory(truth_.CameraTrajectory(participant)));
+      std::vector<TimedPose> estimated;
+      if (Exists(results_.CameraTrajectory(participant))) {
+        A3D_ASSIGN_OR_RETURN(estimated, ReadTumTrajectory(results_.CameraTrajectory(participant)));
+      }
+      const LocalizationMetrics metrics = ComputeLocalizationMetrics(
+          estimated, truth, truth_from_results_, options_.trajectory.association);
+      per_participant[participant] = ToJson(metrics);
+      all.Add(metrics);
+    }
+    Json json = ToJson(all);
+    json["participants"] = std::move(per_participant);
+    json["participants_without_results"] = files.missing();
+    output_["localization"] = std::move(json);
+    return absl::OkStatus();
+  }
+
+  absl::Status EvaluateGaze() {
+    if (!Exists(results_.gaze_dir)) return absl::OkStatus();
+    A3D_ASSIGN_OR_RETURN(const std::vector<std::string>* participants, Participants());
+    const ParticipantFiles files(*participants, [&](const std::string& p) {
+      return results_.GazeHits(p);
+    });
+    GazeErrors all;
+    Json per_participant = Json::object();
+    for (const std::string& participant : files.present()) {
+      A3D_ASSIGN_OR_RETURN(const std::vector<GazeTruthSample> truth,
+                           ReadGazeTruthCsv(truth_.GazeTruth(participant)));
+      A3D_ASSIGN_OR_RETURN(const std::vector<GazeHit> hits,
+                           ReadGazeHitsCsv(results_.GazeHits(participant)));
+      const GazeErrors errors = ComputeGazeErrors(truth, hits, truth_from_results_);
+      per_participant[participant] = ToJson(errors);
+      all.Add(errors);
+    }
+    Json json = ToJson(all);
+    json["participants"] = std::move(per_participant);
+    json["participants_without_results"] = files.missing();
+    output_["gaze"] = std::move(json);
+    return absl::OkStatus();
+  }
+
+  absl::Status EvaluateRoi2d() {
+    if (!Exists(results_.roi2d_detections)) return absl::OkStatus();
+    A3D_ASSIGN_OR_RETURN(const std::vector<RoiPolygon> truth, ReadRoiPolygonsCsv(truth_.roi2d_csv));
+    A3D_ASSIGN_OR_RETURN(const std::vector<RoiPolygon> detections,
+                         ReadRoiPolygonsCsv(results_.roi2d_detections));
+    A3D_ASSIGN_OR_RETURN(const Roi2dMetrics metrics,
+                         ComputeRoi2dMetrics(truth, detections, options_.roi2d));
+    output_["roi2d"] = ToJson(metrics);
+    return absl::OkStatus();
+  }
+
+  // The ROI ids of rois.json (when present) and of the true faces.
+  absl::StatusOr<std::vector<int>> RoiIds(const TrueScene& truth) {
+    std::set<int> ids(truth.mesh.face_roi.begin(), truth.mesh.face_roi.end());
+    ids.erase(-1);
+    if (Exists(truth_.rois_json)) {
+      A3D_ASSIGN_OR_RETURN(const std::vector<RoiDefinition> rois, ReadRoisJson(truth_.rois_json));
+      for (const RoiDefinition& roi : rois) ids.insert(roi.id);
+    }
+    return std::vector<int>(ids.begin(), ids.end());
+  }
+
+  struct Labelling {
+    const char* key;  // output key
+    fs::path path;
+    std::vector<FaceRoiLabel> labels;
+  };
+
+  // roi3d/auto.csv and roi3d/manual.csv, those that exist, unread.
+  std::vector<Labelling> RoiLabellings() const {
+    std::vector<Labelling> labellings;
+    for (Labelling labelling : {Labelling{"overlap_auto", results_.roi3d_auto, {}},
+                                Labelling{"overlap_manual", results_.roi3d_manual, {}}}) {
+      if (Exists(labelling.path)) labellings.push_back(std::move(labelling));
+    }
+    return labellings;
+  }
+
+  absl::Status EvaluateRoi3d() {
+    std::vector<Labelling> labellings = RoiLabellings();
+    if (labellings.empty()) return absl::OkStatus();
+    A3D_ASSIGN_OR_RETURN(const TrueScene* truth, Truth());
+    if (truth->mesh.face_roi.empty()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(truth_.scene_ply.string(), ": faces have no roi_id property"));
+    }
+    A3D_ASSIGN_OR_RETURN(const TriangleMesh* result_mesh, ResultMesh());
+    const TriangleMesh& labelled_mesh = result_mesh == nullptr ? truth->mesh : *result_mesh;
+    std::vector<FaceRoiLabel> all_labels;
+    for (Labelling& labelling : labellings) {
+      A3D_ASSIGN_OR_RETURN(labelling.labels,
+                           ReadFaceRoiCsv(labelling.path, static_cast<int64_t>(labelled_mesh.faces.size())));
+      all_labels.insert(all_labels.end(), labelling.labels.begin(), labelling.labels.end());
+    }
+    const FaceTransfer transfer = result_mesh == nullptr
+                                      ? IdentityTransfer(truth->face_areas_m2)
+                                      : TransferFacesToTruth(*result_mesh, *truth->raycast, all_labels);
+    A3D_ASSIGN_OR_RETURN(const std::vector<int> roi_ids, RoiIds(*truth));
+    Json json = {{"faces_labelled", result_mesh == nullptr ? "true mesh" : "mesh/mesh.ply"}};
+    for (const Labelling& labelling : labellings) {
+      json[labelling.key] = ToJson(ComputeRoi3dOverlap(labelling.labels, transfer, truth->mesh.face_roi,
+                                                       truth->face_areas_m2, roi_ids));
+    }
+    output_["roi3d"] = std::move(json);
+    return absl::OkStatus();
+  }
+
+  absl::Status EvaluateAoi() {
+    if (!Exists(results_.aoi_stats_json)) return absl::OkStatus();
+    A3D_ASSIGN_OR_RETURN(const AoiStats computed, ReadAoiStatsJson(results_.aoi_stats_json));
+    A3D_ASSIGN_OR_RETURN(const AoiStats truth, ReadAoiStatsJson(truth_.aoi_stats_json));
+    output_["aoi"] = ToJson(CompareAoiStats(computed, truth));
+    return absl::OkStatus();
+  }
+
+  GroundTruthPaths truth_;
+  ResultPaths results_;
+  EvaluationOptions options_;
+  SimilarityTransform truth_from_results_;
+  std::string alignment_source_ = "none (results taken to be in the true world frame)";
+  std::optional<std::vector<std::string>> participants_;
+  std::optional<TrueScene> true_scene_;
+  std::optional<TriangleMesh> result_mesh_;
+  Json output_ = Json::object();
+};
+
+}  // namespace
+
+absl::Status EvaluationOptions::Validate() const {
+  A3D_RETURN_IF_ERROR(trajectory.Validate());
+  A3D_RETURN_IF_ERROR(mesh.Validate());
+  return roi2d.Validate();
+}
+
+absl::StatusOr<nlohmann::json> EvaluateResults(const fs::path& data_dir, const fs::path& results_dir,
+                                               const EvaluationOptions& options) {
+  return Evaluator(data_dir, results_dir, options).Run();
+}
+
+}  // namespace a3d

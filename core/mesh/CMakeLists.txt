@@ -1,0 +1,7 @@
+a3d_module(NAME mesh
+  SOURCES triangle_mesh.cc ply_format.cc ply_io.cc
+  PUBLIC_DEPS a3d_util Eigen3::Eigen)
+
+a3d_test(NAME mesh_test
+  SOURCES triangle_mesh_test.cc ply_io_test.cc
+  DEPS a3d_mesh)
