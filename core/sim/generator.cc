@@ -1,5 +1,6 @@
 #include "core/sim/generator.h"
 
+#include <chrono>
 #include <cmath>
 #include <deque>
 #include <future>
@@ -165,8 +166,12 @@ absl::StatusOr<ScanResult> WriteScan(Context& ctx) {
   scan.camera = ctx.config.scan.camera;
   scan.depth_scale = ctx.config.depth.depth_scale;
   ScanResult result;
+  const auto start = std::chrono::steady_clock::now();
   A3D_RETURN_IF_ERROR(RenderScanFrames(ctx, path, &scan, &result));
+  const auto scan_done = std::chrono::steady_clock::now();
   A3D_RETURN_IF_ERROR(RenderHdFrames(ctx, path, &scan, &result));
+  A3D_LOG_INFO("scan rendering {:.1f} s, HD {:.1f} s", std::chrono::duration<double>(scan_done - start).count(),
+               std::chrono::duration<double>(std::chrono::steady_clock::now() - scan_done).count());
   A3D_RETURN_IF_ERROR(WriteTumScan(scan, ctx.dir / "scan"));
   A3D_LOG_INFO("scan: {} RGB-D frames, {} HD frames", scan.rgb.size(), scan.hd->images.size());
   return result;
@@ -360,7 +365,9 @@ absl::StatusOr<EtgResult> WriteParticipant(Context& ctx, int index) {
   recording.streams.push_back(SimulateEda(eda, start, end, stimuli));
   const fs::path video = ctx.dir / ".work" / (result.name + ".mp4");
   fs::create_directories(video.parent_path());
+  const auto video_start = std::chrono::steady_clock::now();
   A3D_RETURN_IF_ERROR(RenderEtgVideo(ctx, plan.head, recording.scene_video.frame_timestamps_ns, video, recording.gaze, &result));
+  A3D_LOG_INFO("{}: video {:.1f} s", result.name, std::chrono::duration<double>(std::chrono::steady_clock::now() - video_start).count());
   recording.scene_video.video_path = video;
   A3D_RETURN_IF_ERROR(WriteNeutralRecording(recording, ctx.dir / "recordings" / result.name));
   fs::remove(video);
