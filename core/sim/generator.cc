@@ -5,6 +5,8 @@
 #include <deque>
 #include <future>
 #include <mutex>
+#include <condition_variable>
+#include <thread>
 #include <random>
 
 #include <fmt/format.h>
@@ -178,43 +180,91 @@ absl::StatusOr<ScanResult> WriteScan(Context& ctx) {
 }
 
 // ------------------------------------------------------------------ ETG
-// Blurs along the image motion of the view centre during the exposure.
-cv::Mat MotionBlur(const cv::Mat& image, const Camera& camera, const PoseTrack& head, int64_t t, double exposure_s) {
+// Blurs along the image motion of the view centre during the exposure: the average of
+// copies shifted along the motion (a box filter along a line), at most 9 taps.
+cv::Mat MotionBlur(const cv::Mat& image, const Eigen::Vector2d& motion_px) {
+  const double length = motion_px.norm();
+  if (length < 2) return image;
+  const int taps = std::min(9, static_cast<int>(std::ceil(length)));
+  cv::Mat sum(image.size(), CV_16UC3, cv::Scalar::all(0)), shifted, wide;
+  for (int k = 0; k < taps; ++k) {
+    const Eigen::Vector2d offset = motion_px * ((k + 0.5) / taps - 0.5);
+    const cv::Mat shift = (cv::Mat_<double>(2, 3) << 1, 0, std::round(offset.x()), 0, 1, std::round(offset.y()));
+    cv::warpAffine(image, shifted, shift, image.size(), cv::INTER_NEAREST, cv::BORDER_REPLICATE);
+    shifted.convertTo(wide, CV_16UC3);
+    sum += wide;
+  }
+  cv::Mat out;
+  sum.convertTo(out, CV_8UC3, 1.0 / taps);
+  return out;
+}
+
+// Image motion of the view centre over the exposure, in pixels.
+Eigen::Vector2d ImageMotion(const Camera& camera, const PoseTrack& head, int64_t t, double exposure_s) {
   const int64_t half = static_cast<int64_t>(exposure_s * 0.5e9);
   const Eigen::Vector3d p_world = head.Pose(t) * Eigen::Vector3d(0, 0, 3.0);
   const auto a = camera.Project(head.Pose(t - half).Inverse() * p_world);
   const auto b = camera.Project(head.Pose(t + half).Inverse() * p_world);
-  if (!a || !b) return image;
-  const Eigen::Vector2d motion = *b - *a;
-  const int length = static_cast<int>(std::round(motion.norm()));
-  if (length < 2) return image;
-  const int size = std::min(2 * length + 1, 61);
-  cv::Mat kernel = cv::Mat::zeros(size, size, CV_32F);
-  const Eigen::Vector2d direction = motion.normalized();
-  const cv::Point centre(size / 2, size / 2);
-  const int reach = std::min(length, size / 2);
-  cv::line(kernel, centre - cv::Point(direction.x() * reach / 2, direction.y() * reach / 2),
-           centre + cv::Point(direction.x() * reach / 2, direction.y() * reach / 2), cv::Scalar(1.0), 1);
-  kernel /= cv::sum(kernel)[0];
-  cv::Mat blurred;
-  cv::filter2D(image, blurred, -1, kernel);
-  return blurred;
+  return a && b ? Eigen::Vector2d(*b - *a) : Eigen::Vector2d::Zero();
 }
 
 // Exposure excursions (automatic gain lagging behind the scene) and sensor noise.
-cv::Mat ExposeAndAddNoise(const cv::Mat& image, double gain, double noise_sigma, std::mt19937& rng) {
-  cv::Mat f;
-  image.convertTo(f, CV_32FC3, gain);
-  if (noise_sigma > 0) {
-    cv::Mat noise(image.size(), CV_32FC3);
-    cv::randn(noise, 0, noise_sigma);
-    f += noise;
-  }
+cv::Mat ExposeAndAddNoise(const cv::Mat& image, double gain, double noise_sigma, uint64_t seed) {
   cv::Mat out;
-  f.convertTo(out, CV_8UC3);
-  (void)rng;
+  image.convertTo(out, CV_16SC3, gain);
+  if (noise_sigma > 0) {
+    cv::Mat noise(image.size(), CV_16SC3);
+    cv::RNG rng(seed);
+    rng.fill(noise, cv::RNG::NORMAL, 0, noise_sigma);
+    out += noise;
+  }
+  out.convertTo(out, CV_8UC3);
   return out;
 }
+
+// Post-processes and encodes frames in order on its own thread while the next frames
+// render (libx264 at 1280x960 costs about as much as rendering).
+class VideoSink {
+ public:
+  explicit VideoSink(cv::VideoWriter writer) : writer_(std::move(writer)), thread_([this] { Run(); }) {}
+  ~VideoSink() { Close(); }
+  void Push(std::function<cv::Mat()> make_frame) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    not_full_.wait(lock, [this] { return queue_.size() < 3; });
+    queue_.push_back(std::move(make_frame));
+    not_empty_.notify_one();
+  }
+  void Close() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      closed_ = true;
+      not_empty_.notify_one();
+    }
+    if (thread_.joinable()) thread_.join();
+  }
+
+ private:
+  void Run() {
+    for (;;) {
+      std::function<cv::Mat()> job;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        not_empty_.wait(lock, [this] { return closed_ || !queue_.empty(); });
+        if (queue_.empty()) return;
+        job = std::move(queue_.front());
+        queue_.pop_front();
+        not_full_.notify_one();
+      }
+      writer_.write(job());
+    }
+  }
+  cv::VideoWriter writer_;
+  std::mutex mutex_;
+  std::condition_variable not_empty_, not_full_;
+  std::deque<std::function<cv::Mat()>> queue_;
+  bool closed_ = false;
+  std::thread thread_;
+};
 
 absl::StatusOr<cv::VideoWriter> OpenVideo(const fs::path& path, double fps, cv::Size size) {
   // H.264 where FFmpeg has an encoder for it, else MPEG-4 part 2; both are real compression.
@@ -232,33 +282,42 @@ struct EtgResult {
   ParticipantAoiStats aoi;
 };
 
+void DrawGazeMark(const std::vector<GazeSample>& gaze, int64_t t, cv::Mat* image) {
+  for (const GazeSample& s : gaze) {
+    if (s.timestamp_ns >= t && s.valid) {
+      cv::circle(*image, cv::Point(s.gaze_px.x(), s.gaze_px.y()), 18, cv::Scalar(0, 0, 255), 3);
+      return;
+    }
+  }
+}
+
 absl::Status RenderEtgVideo(Context& ctx, const PoseTrack& head, const std::vector<int64_t>& frame_times,
                             const fs::path& video_path, const std::vector<GazeSample>& gaze, EtgResult* result) {
   const EtgConfig& etg = ctx.config.etg;
   A3D_ASSIGN_OR_RETURN(cv::VideoWriter writer, OpenVideo(video_path, etg.video_fps, {etg.camera.width, etg.camera.height}));
-  std::mt19937 rng(ctx.config.seed * 31u + 7u);
+  VideoSink sink(std::move(writer));
   const RenderOptions options = WithSupersampling(etg.supersampling);
   for (size_t k = 0; k < frame_times.size(); ++k) {
     A3D_RETURN_IF_ERROR(ctx.progress.CheckCancelled("ETG rendering"));
     const int64_t t = frame_times[k];
     const Rigid3d world_from_camera = head.Pose(t);
     cv::Mat image = ctx.renderer.Render(etg.camera, world_from_camera, options).colour_bgr;
-    if (etg.motion_blur > 0) image = MotionBlur(image, etg.camera, head, t, etg.motion_blur / etg.video_fps);
+    const Eigen::Vector2d motion = etg.motion_blur > 0 ? ImageMotion(etg.camera, head, t, etg.motion_blur / etg.video_fps)
+                                                       : Eigen::Vector2d::Zero();
     const double phase = (t - frame_times.front()) * 1e-9;
     const double gain = 1.0 + etg.exposure_variation * (0.7 * std::sin(2 * M_PI * phase / 11.0) + 0.3 * std::sin(2 * M_PI * phase / 3.7));
-    image = ExposeAndAddNoise(image, gain, etg.sensor_noise, rng);
-    writer.write(image);
+    const uint64_t seed = ctx.config.seed * 1000003ull + k;
     result->frame_poses.push_back({t, world_from_camera});
-    if (k == frame_times.size() / 2) {
-      result->preview = image.clone();
-      for (const GazeSample& s : gaze) {
-        if (s.timestamp_ns >= t && s.valid) {
-          cv::circle(result->preview, cv::Point(s.gaze_px.x(), s.gaze_px.y()), 18, cv::Scalar(0, 0, 255), 3);
-          break;
-        }
-      }
+    const bool preview = k == frame_times.size() / 2;
+    if (preview) {
+      result->preview = ExposeAndAddNoise(MotionBlur(image, motion), gain, etg.sensor_noise, seed);
+      DrawGazeMark(gaze, t, &result->preview);
     }
+    sink.Push([image, motion, gain, seed, noise = etg.sensor_noise] {
+      return ExposeAndAddNoise(MotionBlur(image, motion), gain, noise, seed);
+    });
   }
+  sink.Close();
   return absl::OkStatus();
 }
 
