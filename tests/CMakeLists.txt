@@ -25,3 +25,13 @@ if(A3D_BUILD_TESTS)
   target_compile_definitions(eval_cli_test PRIVATE A3D_EVAL_BINARY="$<TARGET_FILE:a3d-eval>")
   add_dependencies(eval_cli_test a3d-eval)
 endif()
+
+# End-to-end: a3d-sim -> a3d inspect -> a3d-eval self-check on a tiny configuration.
+if(TARGET a3d-sim AND TARGET a3d-eval)
+  a3d_test(NAME sim_e2e_test SOURCES sim_e2e_test.cc DEPS nlohmann_json::nlohmann_json LABELS e2e)
+  if(A3D_BUILD_TESTS)
+    target_compile_definitions(sim_e2e_test PRIVATE A3D_BINARY="$<TARGET_FILE:a3d>"
+      A3D_SIM_BINARY="$<TARGET_FILE:a3d-sim>" A3D_EVAL_BINARY="$<TARGET_FILE:a3d-eval>")
+    add_dependencies(sim_e2e_test a3d a3d-sim a3d-eval)
+  endif()
+endif()
