@@ -17,25 +17,13 @@ namespace {
 using ::testing::HasSubstr;
 namespace fs = std::filesystem;
 
-struct CommandResult {
-  int exit_code = -1;
-  std::string out;
-  std::string err;
-};
+using testing::CommandResult;
 
 CommandResult RunEval(const std::string& arguments) {
-  testing::TempDir dir;
-  const std::string command = std::string(A3D_EVAL_BINARY) + " " + arguments + " > " +
-                              (dir / "out").string() + " 2> " + (dir / "err").string();
-  const int status = std::system(command.c_str());
-  CommandResult result;
-  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  result.out = testing::ReadTextFile(dir / "out");
-  result.err = testing::ReadTextFile(dir / "err");
-  return result;
+  return testing::RunCommand(std::string(A3D_EVAL_BINARY) + " " + arguments);
 }
 
-std::string Quote(const fs::path& path) { return "'" + path.string() + "'"; }
+std::string Quote(const fs::path& path) { return testing::ShellQuote(path); }
 
 TEST(CliEval, GroundTruthSelfCheckReportsZeroErrors) {
   testing::TempDir dir;

@@ -18,18 +18,9 @@ namespace {
 using ::testing::HasSubstr;
 namespace fs = std::filesystem;
 
-struct Run {
-  int exit_code = -1;
-  std::string out, err;
-};
+using Run = testing::CommandResult;
 
-Run Execute(const std::string& command) {
-  testing::TempDir dir;
-  const std::string full = command + " > " + (dir / "out").string() + " 2> " + (dir / "err").string();
-  const int status = std::system(full.c_str());
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, testing::ReadTextFile(dir / "out"),
-          testing::ReadTextFile(dir / "err")};
-}
+Run Execute(const std::string& command) { return testing::RunCommand(command); }
 
 // A few seconds of everything: one pass of the scan, a 2 s recording.
 constexpr char kTinyConfig[] = R"({

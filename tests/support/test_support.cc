@@ -1,6 +1,7 @@
 #include "tests/support/test_support.h"
 
 #include <cstdlib>
+#include <sys/wait.h>
 #include <fstream>
 #include <random>
 #include <sstream>
@@ -47,6 +48,19 @@ std::string ReadTextFile(const fs::path& path) {
   buffer << in.rdbuf();
   return buffer.str();
 }
+
+CommandResult RunCommand(const std::string& command) {
+  TempDir dir;
+  const std::string full = command + " > " + (dir / "out").string() + " 2> " + (dir / "err").string();
+  const int status = std::system(full.c_str());
+  CommandResult result;
+  result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  result.out = ReadTextFile(dir / "out");
+  result.err = ReadTextFile(dir / "err");
+  return result;
+}
+
+std::string ShellQuote(const fs::path& path) { return "'" + path.string() + "'"; }
 
 void CopyTree(const fs::path& from, const fs::path& to) {
   fs::create_directories(to);

@@ -30,6 +30,17 @@ std::optional<std::filesystem::path> SharedData(std::string_view relative);
 
 void WriteTextFile(const std::filesystem::path& path, std::string_view content);
 std::string ReadTextFile(const std::filesystem::path& path);
+// Runs a shell command, capturing stdout and stderr (end-to-end tests of the binaries).
+struct CommandResult {
+  int exit_code = -1;  // -1 when the process did not exit normally (a crash)
+  std::string out;
+  std::string err;
+};
+CommandResult RunCommand(const std::string& command);
+
+// 'path' quoted for the shell.
+std::string ShellQuote(const std::filesystem::path& path);
+
 // Copies a directory tree (for making corrupted copies of real samples).
 void CopyTree(const std::filesystem::path& from, const std::filesystem::path& to);
 
