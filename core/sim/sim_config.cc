@@ -21,13 +21,17 @@ Camera EtgFisheye() {
   return camera;
 }
 
-// A key of a config section and how to apply its value.
-using Setter = std::function<void(const json&)>;
-using Section = std::map<std::string, Setter>;
+// A key of a config section: how to apply a value to it and how to read it back. One
+// table serves both ApplyConfigJson and ConfigToJson, so they cannot drift apart.
+struct Field {
+  std::function<void(const json&)> set;
+  std::function<json()> get;
+};
+using Section = std::map<std::string, Field>;
 
 template <typename T>
-Setter Set(T* field) {
-  return [field](const json& value) { *field = value.get<T>(); };
+Field Set(T* field) {
+  return {[field](const json& value) { *field = value.get<T>(); }, [field] { return json(*field); }};
 }
 
 std::map<std::string, Section> Sections(SimConfig* c) {
@@ -40,7 +44,8 @@ std::map<std::string, Section> Sections(SimConfig* c) {
         {"shelf_depth_m", Set(&c->shop.shelf_depth_m)}, {"shelf_height_m", Set(&c->shop.shelf_height_m)},
         {"shelf_levels", Set(&c->shop.shelf_levels)}, {"package_fill", Set(&c->shop.package_fill)},
         {"lookalike_groups", Set(&c->shop.lookalike_groups)},
-        {"texture_dir", [c](const json& v) { c->shop.texture_dir = v.get<std::string>(); }}}},
+        {"texture_dir", {[c](const json& v) { c->shop.texture_dir = v.get<std::string>(); },
+                         [c] { return json(c->shop.texture_dir.string()); }}}}},
       {"scan",
        {{"speed_m_s", Set(&c->scan_path.speed_m_s)}, {"height_m", Set(&c->scan_path.height_m)},
         {"sweep_period_s", Set(&c->scan_path.sweep_period_s)}, {"passes", Set(&c->scan_path.passes)},
@@ -75,7 +80,7 @@ absl::Status ApplySection(const std::string& name, const json& values, const Sec
       return absl::InvalidArgumentError(absl::StrCat(source, ": unknown key '", full, "' (known: ", KnownKeys(section), ")"));
     }
     try {
-      it->second(value);
+      it->second.set(value);
     } catch (const json::exception& error) {
       return absl::InvalidArgumentError(absl::StrCat(source, ": key '", full, "': ", error.what()));
     }
@@ -175,29 +180,14 @@ absl::Status ApplyConfigFile(const std::filesystem::path& path, SimConfig* confi
   return ApplyConfigJson(overrides, path.string(), config);
 }
 
-json ConfigToJson(const SimConfig& c) {
-  return {{"preset", c.preset},
-          {"seed", c.seed},
-          {"shop", {{"room_length_m", c.shop.room_length_m}, {"room_width_m", c.shop.room_width_m},
-                    {"ceiling_height_m", c.shop.ceiling_height_m}, {"aisles", c.shop.aisles},
-                    {"aisle_width_m", c.shop.aisle_width_m}, {"shelf_length_m", c.shop.shelf_length_m},
-                    {"shelf_depth_m", c.shop.shelf_depth_m}, {"shelf_height_m", c.shop.shelf_height_m},
-                    {"shelf_levels", c.shop.shelf_levels}, {"package_fill", c.shop.package_fill},
-                    {"lookalike_groups", c.shop.lookalike_groups}, {"texture_dir", c.shop.texture_dir.string()}}},
-          {"scan", {{"speed_m_s", c.scan_path.speed_m_s}, {"height_m", c.scan_path.height_m},
-                    {"sweep_period_s", c.scan_path.sweep_period_s}, {"passes", c.scan_path.passes},
-                    {"rate_hz", c.scan.rate_hz}, {"supersampling", c.scan.supersampling}}},
-          {"hd", {{"rate_hz", c.hd.rate_hz}, {"supersampling", c.hd.supersampling}}},
-          {"depth", {{"min_range_m", c.depth.min_range_m}, {"max_range_m", c.depth.max_range_m},
-                     {"noise_a_m", c.depth.noise_a_m}, {"noise_b_m", c.depth.noise_b_m},
-                     {"grazing_cos_min", c.depth.grazing_cos_min}, {"edge_dropout", c.depth.edge_dropout}}},
-          {"etg", {{"participants", c.etg.participants}, {"video_fps", c.etg.video_fps},
-                   {"gaze_rate_hz", c.etg.gaze_rate_hz}, {"max_duration_s", c.etg.max_duration_s},
-                   {"motion_blur", c.etg.motion_blur}, {"exposure_variation", c.etg.exposure_variation},
-                   {"sensor_noise", c.etg.sensor_noise}, {"supersampling", c.etg.supersampling},
-                   {"targets", c.etg.participant.targets}, {"dwell_s", c.etg.participant.dwell_s},
-                   {"walk_speed_m_s", c.etg.participant.walk_speed_m_s},
-                   {"distractors_per_target", c.etg.participant.distractors_per_target}}}};
+json ConfigToJson(const SimConfig& config) {
+  SimConfig copy = config;  // Sections() binds to a mutable config; only getters are used
+  json out = {{"preset", config.preset}};
+  for (const auto& [name, section] : Sections(&copy)) {
+    json& target = name.empty() ? out : out[name];
+    for (const auto& [key, field] : section) target[key] = field.get();
+  }
+  return out;
 }
 
 }  // namespace a3d::sim

@@ -122,3 +122,24 @@ TEST(RoiPolygons, HullOfVisiblePixelsAndOcclusion) {
 
 }  // namespace
 }  // namespace a3d::sim
+
+namespace a3d::sim {
+namespace {
+
+TEST(SimConfig, WrittenConfigReadsBackToTheSameValues) {
+  SimConfig config = *PresetConfig("small", 4);
+  ASSERT_TRUE(ApplyConfigJson({{"etg", {{"video_fps", 12}}}, {"shop", {{"texture_dir", "/tmp/x"}}}}, "c", &config).ok());
+  nlohmann::json written = ConfigToJson(config);
+  EXPECT_EQ(written["preset"], "small");
+  written.erase("preset");
+  SimConfig reread = *PresetConfig("paper", 1);
+  ASSERT_TRUE(ApplyConfigJson(written, "config.json", &reread).ok());
+  nlohmann::json reread_json = ConfigToJson(reread);
+  reread_json.erase("preset");  // the preset name is the only key a config cannot set
+  EXPECT_EQ(reread_json, written);
+  EXPECT_EQ(written["etg"]["video_fps"], 12);
+  EXPECT_EQ(written["shop"]["texture_dir"], "/tmp/x");
+}
+
+}  // namespace
+}  // namespace a3d::sim
