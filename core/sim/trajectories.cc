@@ -111,6 +111,19 @@ Eigen::Vector2d StandingPoint(const SimScene& scene, const SimRoi& roi) {
   return {centre.x() - 0.3, best->front().y()};
 }
 
+// Up to `count` other packages within 1.5 m of `roi` (along the shelves), in random order:
+// what a searching participant glances at on the way to the product.
+std::vector<const SimRoi*> NearbyRois(const SimScene& scene, const SimRoi& roi, int count, std::mt19937& rng) {
+  const Eigen::Vector3d centre = RoiCentre(roi);
+  std::vector<const SimRoi*> nearby;
+  for (const SimRoi& other : scene.rois) {
+    if (other.id != roi.id && (RoiCentre(other) - centre).norm() < 1.5) nearby.push_back(&other);
+  }
+  std::shuffle(nearby.begin(), nearby.end(), rng);
+  if (nearby.size() > static_cast<size_t>(count)) nearby.resize(count);
+  return nearby;
+}
+
 // Appends 100 Hz head samples walking from `from` to `to` while looking at `look_at`.
 int64_t Walk(const Eigen::Vector2d& from, const Eigen::Vector2d& to, const Eigen::Vector3d& look_from,
              const Eigen::Vector3d& look_to, double speed, double height, int64_t t, std::vector<TimedPose>* samples) {
@@ -152,9 +165,8 @@ absl::StatusOr<ParticipantPlan> MakeParticipantPlan(const SimScene& scene, const
     const Eigen::Vector2d stand = StandingPoint(scene, *roi);
     const Eigen::Vector3d centre = RoiCentre(*roi);
     // On the way: glance at packages near the path (distractors), then the target.
-    for (int d = 0; d < options.distractors_per_target; ++d) {
-      const SimRoi& other = scene.rois[order[(options.targets + d + 3 * plan.targets.size()) % order.size()]];
-      plan.targets.push_back({RoiCentre(other) + Eigen::Vector3d(jitter(rng), 0, jitter(rng)), t, -1});
+    for (const SimRoi* other : NearbyRois(scene, *roi, options.distractors_per_target, rng)) {
+      plan.targets.push_back({RoiCentre(*other) + Eigen::Vector3d(jitter(rng), 0, jitter(rng)), t, -1});
     }
     const int64_t walk_start = t;
     t = Walk(position, stand, looking_at, centre, options.walk_speed_m_s, options.eye_height_m, t, &samples);
