@@ -1,39 +1,11 @@
 #include "core/eval/json_text.h"
 
-#include <algorithm>
-#include <cstdlib>
-
 #include "absl/strings/str_cat.h"
 #include "core/util/status.h"
+#include "core/util/text_position.h"
 
 namespace a3d {
 namespace {
-
-int LineOfOffset(std::string_view text, size_t offset) {
-  offset = std::min(offset, text.size());
-  return 1 + static_cast<int>(std::count(text.begin(), text.begin() + offset, '\n'));
-}
-
-// Array index elements "[k]" make the search for the next key skip k occurrences (right
-// for arrays of objects that all have that key).
-int LineOfKey(std::string_view text, const JsonKeyPath& path) {
-  size_t offset = 0;
-  int skip = 0;
-  for (const std::string& key : path) {
-    if (!key.empty() && key.front() == '[') {
-      skip = std::atoi(key.c_str() + 1);
-      continue;
-    }
-    const std::string quoted = absl::StrCat("\"", key, "\"");
-    for (int k = 0; k <= skip; ++k) {
-      offset = text.find(quoted, offset);
-      if (offset == std::string_view::npos) return 0;
-      offset += quoted.size();
-    }
-    skip = 0;
-  }
-  return offset == 0 ? 0 : LineOfOffset(text, offset);
-}
 
 std::string JoinPath(const JsonKeyPath& path) {
   std::string joined;
@@ -61,7 +33,7 @@ absl::StatusOr<JsonText> JsonText::Parse(std::string_view text, std::string_view
 }
 
 std::string JsonText::Where(const JsonKeyPath& path) const {
-  const int line = LineOfKey(text_, path);
+  const int line = LineOfJsonKey(text_, path);
   return line > 0 ? absl::StrCat(source_name_, ":", line) : source_name_;
 }
 

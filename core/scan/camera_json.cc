@@ -14,6 +14,7 @@
 #include "core/scan/tum_format.h"
 #include "core/util/file_io.h"
 #include "core/util/status.h"
+#include "core/util/text_position.h"
 
 namespace a3d {
 namespace fs = std::filesystem;
@@ -22,26 +23,6 @@ namespace {
 using Json = nlohmann::json;
 using KeyPath = std::vector<std::string>;
 
-// 1-based line of `offset` in `text`.
-int LineOfOffset(std::string_view text, size_t offset) {
-  offset = std::min(offset, text.size());
-  return 1 + static_cast<int>(std::count(text.begin(), text.begin() + offset, '\n'));
-}
-
-// Line of the key at `path` (e.g. {"hd_camera", "fx"}): each quoted key is searched for
-// after the previous one. nlohmann keeps no positions, and a heuristic is enough for
-// pointing a person at the right line; 0 when not found.
-int LineOfKey(std::string_view text, const KeyPath& path) {
-  size_t offset = 0;
-  for (const std::string& key : path) {
-    const std::string quoted = absl::StrCat("\"", key, "\"");
-    offset = text.find(quoted, offset);
-    if (offset == std::string_view::npos) return 0;
-    offset += quoted.size();
-  }
-  return path.empty() ? 0 : LineOfOffset(text, offset);
-}
-
 // Resolves keys of one parsed camera.json and phrases every error with file, line and key.
 class JsonFields {
  public:
@@ -49,7 +30,7 @@ class JsonFields {
   // absl::string_view parameters below: Debian's abseil does not take std::string_view.
 
   std::string Where(const KeyPath& path) const {
-    const int line = LineOfKey(text_, path);
+    const int line = LineOfJsonKey(text_, path);
     return line > 0 ? absl::StrCat(source_, ":", line) : source_;
   }
 

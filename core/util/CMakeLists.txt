@@ -1,5 +1,5 @@
 a3d_module(NAME util
-  SOURCES status.cc logging.cc progress.cc file_io.cc delimited_text.cc timing_stats.cc
+  SOURCES status.cc logging.cc progress.cc file_io.cc delimited_text.cc timing_stats.cc text_position.cc
   PUBLIC_DEPS absl::status absl::statusor absl::strings spdlog::spdlog
   PRIVATE_DEPS ZLIB::ZLIB)
 

@@ -176,3 +176,20 @@ TEST(TimingStats, RateDurationAndGaps) {
 
 }  // namespace
 }  // namespace a3d
+
+#include "core/util/text_position.h"
+
+namespace a3d {
+namespace {
+
+TEST(TextPosition, LinesOfOffsetsAndJsonKeys) {
+  const std::string text = "{\n  \"a\": {\n    \"fx\": 1\n  },\n  \"list\": [{\"fx\": 2},\n    {\"fx\": 3}]\n}\n";
+  EXPECT_EQ(LineOfOffset(text, 0), 1);
+  EXPECT_EQ(LineOfOffset(text, 1000), 8);
+  EXPECT_EQ(LineOfJsonKey(text, {"a", "fx"}), 3);
+  EXPECT_EQ(LineOfJsonKey(text, {"list", "[1]", "fx"}), 6);
+  EXPECT_EQ(LineOfJsonKey(text, {"missing"}), 0);
+}
+
+}  // namespace
+}  // namespace a3d
