@@ -34,6 +34,7 @@ find_package(embree 3 REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 find_package(SQLite3 REQUIRED)
+find_package(OpenSSL REQUIRED)   # SHA-256 (blob addresses) and TLS
 # Debian 12 pitfall: PCL's config loads VTK, whose VTK::mpi target links MPI::MPI_C. Without
 # this find_package(MPI) first, configure fails with "The link interface of target VTK::mpi
 # contains MPI::MPI_C but the target was not found".
@@ -55,6 +56,13 @@ set(A3D_SHARED_DATA_DIR "${CMAKE_SOURCE_DIR}/../shared/data" CACHE PATH "Shared 
 # Layers, bottom to top. Each core module links only the modules listed before it.
 add_subdirectory(core)
 add_subdirectory(proto)
+# Service layers, in dependency order: workers and server link core + proto; client links
+# proto (and core for local commands). Each folder is added once it has a CMakeLists.txt.
+foreach(layer workers server)
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${layer}/CMakeLists.txt)
+    add_subdirectory(${layer})
+  endif()
+endforeach()
 add_subdirectory(client)
 if(A3D_BUILD_TESTS)
   add_subdirectory(tests)

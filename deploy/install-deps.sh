@@ -11,7 +11,8 @@ PACKAGES=(
   libpcl-dev mpi-default-dev   # PCL's VTK config needs MPI::MPI_C (see docs/architecture.md)
   # service
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libabsl-dev
-  libsqlite3-dev sqlite3 libcpp-httplib-dev
+  libsqlite3-dev sqlite3 libcpp-httplib-dev libssl-dev
+  libopenni2-dev               # a3d-capture: live ASUS Xtion / Kinect and .oni playback
   # utilities
   libspdlog-dev libfmt-dev nlohmann-json3-dev libcli11-dev libzstd-dev zlib1g-dev
   # tests and benchmarks

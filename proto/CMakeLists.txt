@@ -25,3 +25,10 @@ target_include_directories(a3d_proto PUBLIC ${A3D_PROTO_GENERATED_DIR})
 target_link_libraries(a3d_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 
 a3d_test(NAME proto_test SOURCES proto_test.cc DEPS a3d_proto)
+
+# proto/rpc: client-side gRPC plumbing shared by client/, workers/ (and the server's status
+# mapping): channels, tokens, status conversion, blob and folder transfer.
+add_library(a3d_rpc STATIC rpc/channel.cc)
+target_include_directories(a3d_rpc PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(a3d_rpc PUBLIC a3d_proto a3d_util)
+target_compile_options(a3d_rpc PRIVATE -Wall -Wextra -Wno-unused-parameter)
