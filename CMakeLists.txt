@@ -59,6 +59,9 @@ add_subdirectory(proto)
 # Service layers, in dependency order: workers and server link core + proto; client links
 # proto (and core for local commands). Each folder is added once it has a CMakeLists.txt.
 foreach(layer workers server)
+  if(layer IN_LIST A3D_SERVER_SKIP_PARTS)   # developers only, see server/CMakeLists.txt
+    continue()
+  endif()
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${layer}/CMakeLists.txt)
     add_subdirectory(${layer})
   endif()

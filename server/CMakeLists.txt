@@ -1,6 +1,10 @@
 # server/: a3d-server. store (SQLite + blob store) <- service (the one service layer) <- api
 # (gRPC + REST front ends) <- the a3d-server program. Each part is added once it exists.
-foreach(part store service api)
+# A3D_SERVER_SKIP_PARTS (developers only) leaves parts out while they are being written.
+foreach(part store capture service api)
+  if(part IN_LIST A3D_SERVER_SKIP_PARTS)
+    continue()
+  endif()
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${part}/CMakeLists.txt)
     add_subdirectory(${part})
   endif()

@@ -1,0 +1,149 @@
+#pragma once
+// The implementation of Service over SQLite (server/store/database.h) and the blob store.
+// One connection guarded by `mu_`: SQLite serializes writers anyway, and a lab server's load
+// (a few workers and agents) is far below what one connection sustains. Blocking work
+// (hashing a finished upload, assembling a capture) runs outside the lock.
+
+#include <atomic>
+#include <condition_variable>
+#include <map>
+#include <mutex>
+#include <thread>
+
+#include "server/service/service.h"
+#include "server/store/blob_store.h"
+#include "server/store/database.h"
+#include "server/store/upload_staging.h"
+
+namespace a3d::server {
+
+// What an action needs, checked by Authorize.
+enum class Action {
+  kReadStudy,       // any read within a study
+  kWriteCaptures,   // participants, uploads, scans, recordings, capture streams
+  kWriteAnalysis,   // ROI definitions, submitting and cancelling jobs
+  kWorker,          // leasing and completing jobs
+  kAdmin,           // studies and tokens
+};
+
+class ServiceImpl final : public Service {
+ public:
+  ServiceImpl(ServiceOptions options, std::unique_ptr<Database> db, std::unique_ptr<BlobStore> blobs);
+  ~ServiceImpl() override;
+
+  absl::Status Initialize(std::string* bootstrap_admin_token);
+
+  absl::StatusOr<Principal> Authenticate(std::string_view bearer_token) override;
+  absl::StatusOr<pb::CreateTokenResponse> CreateToken(const Principal&, const pb::CreateTokenRequest&) override;
+  absl::StatusOr<pb::ListTokensResponse> ListTokens(const Principal&, const pb::ListTokensRequest&) override;
+  absl::StatusOr<pb::TokenInfo> RevokeToken(const Principal&, const pb::RevokeTokenRequest&) override;
+  absl::StatusOr<pb::TokenInfo> WhoAmI(const Principal&) override;
+
+  absl::StatusOr<pb::Study> CreateStudy(const Principal&, const pb::CreateStudyRequest&) override;
+  absl::StatusOr<pb::Study> GetStudy(const Principal&, const pb::GetStudyRequest&) override;
+  absl::StatusOr<pb::ListStudiesResponse> ListStudies(const Principal&, const pb::ListStudiesRequest&) override;
+  absl::StatusOr<pb::Participant> CreateParticipant(const Principal&, const pb::CreateParticipantRequest&) override;
+  absl::StatusOr<pb::ListParticipantsResponse> ListParticipants(const Principal&, const pb::ListParticipantsRequest&) override;
+  absl::StatusOr<pb::Scan> CreateScan(const Principal&, const pb::CreateScanRequest&) override;
+  absl::StatusOr<pb::Scan> GetScan(const Principal&, const pb::GetScanRequest&) override;
+  absl::StatusOr<pb::ListScansResponse> ListScans(const Principal&, const pb::ListScansRequest&) override;
+  absl::StatusOr<pb::Recording> CreateRecording(const Principal&, const pb::CreateRecordingRequest&) override;
+  absl::StatusOr<pb::Recording> GetRecording(const Principal&, const pb::GetRecordingRequest&) override;
+  absl::StatusOr<pb::ListRecordingsResponse> ListRecordings(const Principal&, const pb::ListRecordingsRequest&) override;
+  absl::StatusOr<pb::RoiDefinition> CreateRoi(const Principal&, const pb::CreateRoiRequest&) override;
+  absl::StatusOr<pb::ListRoisResponse> ListRois(const Principal&, const pb::ListRoisRequest&) override;
+  absl::StatusOr<pb::ListModelsResponse> ListModels(const Principal&, const pb::ListModelsRequest&) override;
+
+  absl::StatusOr<pb::Upload> CreateUpload(const Principal&, const pb::CreateUploadRequest&) override;
+  absl::StatusOr<pb::Upload> GetUpload(const Principal&, const pb::GetUploadRequest&) override;
+  absl::StatusOr<pb::Upload> AppendUpload(const Principal&, const pb::UploadChunk&) override;
+  absl::StatusOr<pb::BlobRef> StatBlob(const Principal&, const pb::StatBlobRequest&) override;
+  absl::StatusOr<std::unique_ptr<BlobReader>> OpenBlob(const Principal&, const pb::DownloadBlobRequest&) override;
+
+  absl::StatusOr<pb::Job> SubmitJob(const Principal&, const pb::SubmitJobRequest&) override;
+  absl::StatusOr<pb::Job> GetJob(const Principal&, const pb::GetJobRequest&) override;
+  absl::StatusOr<pb::ListJobsResponse> ListJobs(const Principal&, const pb::ListJobsRequest&) override;
+  absl::StatusOr<pb::Job> WaitForJobChange(const Principal&, const pb::JobId& id, int64_t after_version,
+                                           std::chrono::milliseconds timeout) override;
+  absl::StatusOr<pb::Job> CancelJob(const Principal&, const pb::CancelJobRequest&) override;
+  absl::StatusOr<pb::LeaseJobResponse> LeaseJob(const Principal&, const pb::LeaseJobRequest&) override;
+  absl::StatusOr<pb::HeartbeatResponse> Heartbeat(const Principal&, const pb::HeartbeatRequest&) override;
+  absl::StatusOr<pb::Job> CompleteJob(const Principal&, const pb::CompleteJobRequest&) override;
+
+  absl::StatusOr<std::unique_ptr<CaptureSession>> StartCapture(const Principal&) override;
+
+  absl::StatusOr<pb::ListResultsResponse> ListResults(const Principal&, const pb::ListResultsRequest&) override;
+  absl::StatusOr<pb::GetAoiStatisticsResponse> GetAoiStatistics(const Principal&, const pb::GetAoiStatisticsRequest&) override;
+
+  ServiceMetrics Metrics() override;
+  void Shutdown() override;
+
+  // Used by the capture sessions (capture_session.cc).
+  absl::StatusOr<pb::CaptureResponse> HandleCapture(const Principal& principal, std::string* session_id,
+                                                    const pb::CaptureRequest& request);
+
+ private:
+  int64_t Now() const;
+  // PermissionDenied naming the token, its role and what it may not do; checks the study
+  // scope when study_id > 0.
+  absl::Status Authorize(const Principal& principal, Action action, int64_t study_id) const;
+  absl::Status RequireStudyExists(int64_t study_id);          // mu_ held
+  absl::StatusOr<pb::Study> LoadStudy(int64_t study_id);     // mu_ held
+  absl::StatusOr<pb::Participant> LoadParticipant(int64_t id);
+  absl::StatusOr<pb::Scan> LoadScan(int64_t id);
+  absl::StatusOr<pb::Recording> LoadRecording(int64_t id);
+  absl::StatusOr<pb::Job> LoadJob(int64_t id);
+  absl::StatusOr<pb::TokenInfo> LoadToken(int64_t id);
+  absl::StatusOr<pb::BlobRef> LoadBlob(std::string_view sha256);
+  // NotFound unless the blob is stored and referenced by `study_id`.
+  absl::StatusOr<pb::BlobRef> RequireStudyBlob(std::string_view sha256, int64_t study_id);
+  absl::Status LinkBlobToStudy(std::string_view sha256, int64_t study_id);
+  // Checks that `tree` is a FileTree blob of the study whose every file is stored too.
+  absl::Status RequireStoredTree(const pb::BlobRef& tree, int64_t study_id);
+  // Hashes and stores a local file as a blob of the study (mu_ NOT held).
+  absl::StatusOr<pb::BlobRef> StoreFile(const std::filesystem::path& file, int64_t study_id,
+                                        const std::string& media_type);
+  absl::StatusOr<pb::BlobRef> StoreBytes(const std::string& bytes, int64_t study_id,
+                                         const std::string& media_type);
+  absl::StatusOr<pb::BlobRef> StoreFolderAsTree(const std::filesystem::path& dir, int64_t study_id);
+  absl::StatusOr<pb::Upload> LoadUpload(std::string_view upload_id);
+
+  // Jobs (mu_ held).
+  absl::StatusOr<pb::Job> InsertJob(int64_t study_id, const std::string& type, const pb::JobSubject& subject,
+                                    const std::map<std::string, pb::BlobRef>& inputs,
+                                    const std::vector<int64_t>& depends_on, int max_attempts,
+                                    const std::string& parameters_json);
+  absl::Status UpdateJobState(int64_t job_id, pb::JobState state, const std::string& last_error);
+  absl::Status FailDependents(int64_t job_id, const std::string& reason);
+  absl::Status ExpireLeases();
+  absl::Status OnJobSucceeded(const pb::Job& job, const pb::CompleteJobRequest& request);
+  absl::Status OnJobFailedFinally(const pb::Job& job, const std::string& error);
+  void NotifyJobChange();
+  void ReaperLoop();
+
+  ServiceOptions options_;
+  std::unique_ptr<Database> db_;
+  std::unique_ptr<BlobStore> blobs_;
+  std::unique_ptr<UploadStaging> staging_;
+  std::filesystem::path captures_dir_;
+
+  mutable std::mutex mu_;
+  std::condition_variable job_changed_;
+  int64_t job_change_epoch_ = 0;
+  bool shutdown_ = false;
+  std::thread reaper_;
+
+  std::mutex upload_locks_mu_;
+  std::map<std::string, std::shared_ptr<std::mutex>> upload_locks_;
+  std::mutex capture_locks_mu_;
+  std::map<std::string, std::shared_ptr<std::mutex>> capture_locks_;
+  std::atomic<int64_t> uploaded_bytes_total_{0};
+};
+
+// Protobuf JSON helpers for the *_json columns.
+std::string ToJson(const google::protobuf::Message& message);
+absl::Status FromJson(std::string_view json, google::protobuf::Message* message, std::string_view what);
+std::string RandomHex(int bytes);
+const char* RoleName(pb::Role role);
+
+}  // namespace a3d::server
