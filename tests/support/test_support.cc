@@ -73,3 +73,102 @@ void CopyTree(const fs::path& from, const fs::path& to) {
 }
 
 }  // namespace a3d::testing
+
+// ---------------------------------------------------------------------------- Subprocess
+
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <unistd.h>
+
+namespace a3d::testing {
+
+std::unique_ptr<Subprocess> Subprocess::Start(const std::vector<std::string>& argv,
+                                              const std::filesystem::path& stderr_file,
+                                              const std::filesystem::path& stdout_file) {
+  auto process = std::unique_ptr<Subprocess>(new Subprocess());
+  process->stderr_file_ = stderr_file;
+  int pipe_fds[2] = {-1, -1};
+  if (stdout_file.empty() && pipe(pipe_fds) != 0) {
+    ADD_FAILURE() << "pipe() failed";
+    return nullptr;
+  }
+  std::vector<char*> args;
+  for (const std::string& arg : argv) args.push_back(const_cast<char*>(arg.c_str()));
+  args.push_back(nullptr);
+  const pid_t pid = fork();
+  if (pid < 0) {
+    ADD_FAILURE() << "fork() failed";
+    return nullptr;
+  }
+  if (pid == 0) {
+    const int err = open(stderr_file.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    if (err >= 0) dup2(err, STDERR_FILENO);
+    if (stdout_file.empty()) {
+      dup2(pipe_fds[1], STDOUT_FILENO);
+      close(pipe_fds[0]);
+      close(pipe_fds[1]);
+    } else {
+      const int out = open(stdout_file.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+      if (out >= 0) dup2(out, STDOUT_FILENO);
+    }
+    execv(args[0], args.data());
+    _exit(127);
+  }
+  process->pid_ = pid;
+  if (stdout_file.empty()) {
+    close(pipe_fds[1]);
+    process->stdout_fd_ = pipe_fds[0];
+  }
+  return process;
+}
+
+Subprocess::~Subprocess() {
+  if (pid_ > 0) {
+    kill(pid_, SIGKILL);
+    Wait();
+  }
+  if (stdout_fd_ >= 0) close(stdout_fd_);
+}
+
+std::optional<std::string> Subprocess::ReadLine(std::chrono::milliseconds timeout) {
+  const auto deadline = std::chrono::steady_clock::now() + timeout;
+  while (true) {
+    const size_t newline = buffer_.find('\n');
+    if (newline != std::string::npos) {
+      std::string line = buffer_.substr(0, newline);
+      buffer_.erase(0, newline + 1);
+      return line;
+    }
+    if (stdout_fd_ < 0) return std::nullopt;
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    if (left.count() <= 0) return std::nullopt;
+    pollfd fd{stdout_fd_, POLLIN, 0};
+    if (poll(&fd, 1, static_cast<int>(left.count())) <= 0) continue;
+    char chunk[4096];
+    const ssize_t n = read(stdout_fd_, chunk, sizeof chunk);
+    if (n <= 0) {
+      close(stdout_fd_);
+      stdout_fd_ = -1;
+      continue;
+    }
+    buffer_.append(chunk, static_cast<size_t>(n));
+  }
+}
+
+void Subprocess::Signal(int signal_number) {
+  if (pid_ > 0) kill(pid_, signal_number);
+}
+
+int Subprocess::Wait() {
+  if (pid_ <= 0) return -1;
+  int status = 0;
+  while (waitpid(pid_, &status, 0) < 0 && errno == EINTR) {
+  }
+  pid_ = -1;
+  if (WIFEXITED(status)) return WEXITSTATUS(status);
+  if (WIFSIGNALED(status)) return -WTERMSIG(status);
+  return -1;
+}
+
+}  // namespace a3d::testing

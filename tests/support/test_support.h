@@ -1,7 +1,10 @@
 #pragma once
 // Hermetic test helpers: temporary directories and the optional shared real data.
 
+#include <chrono>
 #include <filesystem>
+#include <memory>
+#include <vector>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -43,6 +46,36 @@ std::string ShellQuote(const std::filesystem::path& path);
 
 // Copies a directory tree (for making corrupted copies of real samples).
 void CopyTree(const std::filesystem::path& from, const std::filesystem::path& to);
+
+// A child process for end-to-end tests of the servers: stdout is either a pipe read line by
+// line (how a test learns the ports a server picked) or a file; stderr goes to a file that
+// failure messages can quote. The destructor kills (SIGKILL) and reaps a child still running.
+class Subprocess {
+ public:
+  static std::unique_ptr<Subprocess> Start(const std::vector<std::string>& argv,
+                                           const std::filesystem::path& stderr_file,
+                                           const std::filesystem::path& stdout_file = {});
+  ~Subprocess();
+  Subprocess(const Subprocess&) = delete;
+  Subprocess& operator=(const Subprocess&) = delete;
+
+  // The next stdout line (without the newline), or nullopt at end of output or when
+  // `timeout` passes first (a guard against a hung child, not a synchronization delay).
+  std::optional<std::string> ReadLine(std::chrono::milliseconds timeout);
+  void Signal(int signal_number);
+  // Waits for the exit: the exit code, or -signal when a signal ended it.
+  int Wait();
+  bool running() const { return pid_ > 0; }
+  int pid() const { return pid_; }
+  const std::filesystem::path& stderr_file() const { return stderr_file_; }
+
+ private:
+  Subprocess() = default;
+  int pid_ = -1;
+  int stdout_fd_ = -1;
+  std::string buffer_;
+  std::filesystem::path stderr_file_;
+};
 
 }  // namespace a3d::testing
 
