@@ -28,7 +28,10 @@ a3d_test(NAME proto_test SOURCES proto_test.cc DEPS a3d_proto)
 
 # proto/rpc: client-side gRPC plumbing shared by client/, workers/ (and the server's status
 # mapping): channels, tokens, status conversion, blob and folder transfer.
-add_library(a3d_rpc STATIC rpc/channel.cc)
+add_library(a3d_rpc STATIC rpc/channel.cc rpc/blob_transfer.cc rpc/file_tree.cc rpc/transfer_retry.cc)
 target_include_directories(a3d_rpc PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(a3d_rpc PUBLIC a3d_proto a3d_util)
 target_compile_options(a3d_rpc PRIVATE -Wall -Wextra -Wno-unused-parameter)
+
+# The transfer client against an in-memory fake BlobService (fake_services.h, test only).
+a3d_test(NAME blob_transfer_test SOURCES rpc/blob_transfer_test.cc rpc/fake_services.cc DEPS a3d_rpc)

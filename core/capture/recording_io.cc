@@ -18,10 +18,10 @@ using json = nlohmann::json;
 
 namespace {
 
-constexpr char kMetadataFile[] = "recording.json";
-constexpr char kGazeFile[] = "gaze.csv";
-constexpr char kSceneTimestampsFile[] = "scene_timestamps.csv";
-constexpr char kEventsFile[] = "events.csv";
+constexpr const char* kMetadataFile = kRecordingMetadataFileName;
+constexpr const char* kGazeFile = kGazeCsvFileName;
+constexpr const char* kSceneTimestampsFile = kSceneTimestampsCsvFileName;
+constexpr const char* kEventsFile = kEventsCsvFileName;
 
 // ---------------------------------------------------------------- number formatting
 std::string FormatNumber(double value) { return std::isfinite(value) ? fmt::format("{}", value) : "nan"; }
@@ -373,10 +373,10 @@ absl::StatusOr<std::string> PlaceVideo(const Recording& recording, const fs::pat
 absl::Status WriteContents(const Recording& recording, const fs::path& dir,
                            const WriteRecordingOptions& options) {
   A3D_ASSIGN_OR_RETURN(std::string video_name, PlaceVideo(recording, dir, options));
-  A3D_RETURN_IF_ERROR(WriteFileAtomically(dir / kGazeFile, FormatGazeCsv(recording.gaze)));
+  A3D_RETURN_IF_ERROR(WriteGazeCsv(recording.gaze, dir / kGazeFile));
   if (!recording.scene_video.frame_timestamps_ns.empty()) {
-    A3D_RETURN_IF_ERROR(WriteFileAtomically(dir / kSceneTimestampsFile,
-                                            FormatSceneTimestamps(recording.scene_video.frame_timestamps_ns)));
+    A3D_RETURN_IF_ERROR(
+        WriteSceneTimestampsCsv(recording.scene_video.frame_timestamps_ns, dir / kSceneTimestampsFile));
   }
   if (!recording.events.empty()) {
     A3D_RETURN_IF_ERROR(WriteFileAtomically(dir / kEventsFile, FormatEventsCsv(recording.events)));
@@ -407,6 +407,14 @@ absl::StatusOr<Recording> ReadNeutralRecording(const fs::path& dir) {
   }
   A3D_RETURN_IF_ERROR(Annotate(ValidateRecording(recording), dir.string()));
   return recording;
+}
+
+absl::Status WriteGazeCsv(const std::vector<GazeSample>& gaze, const fs::path& path) {
+  return WriteFileAtomically(path, FormatGazeCsv(gaze));
+}
+
+absl::Status WriteSceneTimestampsCsv(const std::vector<int64_t>& timestamps_ns, const fs::path& path) {
+  return WriteFileAtomically(path, FormatSceneTimestamps(timestamps_ns));
 }
 
 absl::Status WriteNeutralRecording(const Recording& recording, const fs::path& dir,

@@ -7,7 +7,9 @@
 //   events.csv              kind,start_ns,end_ns,label (optional)
 //   streams/<name>.csv      timestamp_ns,<columns>     (optional, one per extra stream)
 
+#include <cstdint>
 #include <filesystem>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "core/capture/recording.h"
@@ -32,5 +34,16 @@ struct WriteRecordingOptions {
 // leaves no half-written recording. Validates first.
 absl::Status WriteNeutralRecording(const Recording& recording, const std::filesystem::path& dir,
                                    const WriteRecordingOptions& options = {});
+
+// The single files of the neutral format, exactly as WriteNeutralRecording writes them, for
+// writers that assemble a recording folder piece by piece (the server's capture assembler).
+// Each is written atomically; they do not validate (ReadNeutralRecording does, on read).
+inline constexpr char kRecordingMetadataFileName[] = "recording.json";
+inline constexpr char kGazeCsvFileName[] = "gaze.csv";
+inline constexpr char kSceneTimestampsCsvFileName[] = "scene_timestamps.csv";
+inline constexpr char kEventsCsvFileName[] = "events.csv";
+absl::Status WriteGazeCsv(const std::vector<GazeSample>& gaze, const std::filesystem::path& path);
+absl::Status WriteSceneTimestampsCsv(const std::vector<int64_t>& timestamps_ns,
+                                     const std::filesystem::path& path);
 
 }  // namespace a3d

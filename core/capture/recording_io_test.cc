@@ -45,6 +45,17 @@ Recording MakeRecording() {
   return recording;
 }
 
+TEST(NeutralRecording, SingleFileWritersWriteWhatTheRecordingWriterWrites) {
+  testing::TempDir dir;
+  const Recording recording = MakeRecording();
+  ASSERT_TRUE(WriteNeutralRecording(recording, dir / "rec").ok());
+  ASSERT_TRUE(WriteGazeCsv(recording.gaze, dir / "gaze.csv").ok());
+  ASSERT_TRUE(WriteSceneTimestampsCsv(recording.scene_video.frame_timestamps_ns, dir / "frames.csv").ok());
+  EXPECT_EQ(testing::ReadTextFile(dir / "gaze.csv"), testing::ReadTextFile(dir / "rec" / kGazeCsvFileName));
+  EXPECT_EQ(testing::ReadTextFile(dir / "frames.csv"),
+            testing::ReadTextFile(dir / "rec" / kSceneTimestampsCsvFileName));
+}
+
 TEST(NeutralRecording, RoundTripKeepsEverything) {
   testing::TempDir dir;
   const Recording original = MakeRecording();

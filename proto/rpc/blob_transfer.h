@@ -59,6 +59,10 @@ absl::Status DownloadTree(attention3d::v1::BlobService::Stub& stub,
                           const attention3d::v1::BlobRef& tree, const std::filesystem::path& dir,
                           const TransferOptions& options);
 
+// The media type recorded for a file by its extension (".mp4" video/mp4, ".json"
+// application/json, ...); application/octet-stream when unknown.
+std::string MediaTypeForPath(const std::filesystem::path& file);
+
 // FileTree <-> JSON, with the path rules of common.proto checked on parse.
 absl::StatusOr<attention3d::v1::FileTree> ParseTree(const std::string& json);
 std::string TreeToJson(const attention3d::v1::FileTree& tree);

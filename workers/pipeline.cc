@@ -1,0 +1,115 @@
+#include "workers/pipeline.h"
+
+#include <algorithm>
+#include <chrono>
+
+#include "absl/strings/str_cat.h"
+#include "core/util/status.h"
+
+namespace a3d::workers {
+namespace fs = std::filesystem;
+
+namespace {
+
+// Ingest runs on the scan and on every recording, each into OUT/ingest/<subject>.
+std::vector<PipelineTask> IngestTasks(const CaptureFolder& capture, const fs::path& out_dir) {
+  std::vector<PipelineTask> tasks;
+  if (!capture.scan_dir.empty()) {
+    tasks.push_back({"ingest", "scan", "scan", capture.scan_dir, out_dir / "ingest" / "scan"});
+  }
+  for (const auto& [participant, dir] : capture.recordings) {
+    const std::string subject = absl::StrCat("recordings/", participant);
+    tasks.push_back({"ingest", subject, "recording", dir, out_dir / "ingest" / subject});
+  }
+  return tasks;
+}
+
+absl::Status PrepareOutput(const fs::path& dir) {
+  std::error_code error;
+  if (fs::exists(dir, error) && !fs::is_empty(dir, error)) {
+    return absl::AlreadyExistsError(absl::StrCat(dir.string(), ": already exists and is not empty"));
+  }
+  fs::create_directories(dir, error);
+  if (error) return absl::PermissionDeniedError(absl::StrCat(dir.string(), ": cannot create: ", error.message()));
+  return absl::OkStatus();
+}
+
+TaskOutcome RunTask(const PipelineTask& task, const Progress& progress) {
+  TaskOutcome outcome;
+  outcome.task = task;
+  const auto start = std::chrono::steady_clock::now();
+  outcome.status = PrepareOutput(task.output_dir);
+  if (outcome.status.ok()) {
+    StageContext context{task.input_dir, task.output_dir, task.parameters, task.subject_kind, progress};
+    absl::StatusOr<StageResult> result = RunStage(task.stage, context);
+    outcome.status = result.status();
+    if (result.ok()) outcome.result = *std::move(result);
+  }
+  if (!outcome.status.ok()) {
+    // No half-written outputs for a3d-eval or a later stage to pick up.
+    std::error_code error;
+    fs::remove_all(task.output_dir, error);
+  }
+  outcome.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return outcome;
+}
+
+}  // namespace
+
+absl::StatusOr<CaptureFolder> ReadCaptureFolder(const fs::path& data_dir) {
+  CaptureFolder capture;
+  capture.data_dir = data_dir;
+  std::error_code error;
+  if (!fs::is_directory(data_dir, error)) return absl::NotFoundError(absl::StrCat(data_dir.string(), ": no such folder"));
+  if (fs::is_directory(data_dir / "scan", error)) capture.scan_dir = data_dir / "scan";
+  const fs::path recordings = data_dir / "recordings";
+  if (fs::is_directory(recordings, error)) {
+    for (fs::directory_iterator it(recordings, error); !error && it != fs::directory_iterator(); it.increment(error)) {
+      const std::string name = it->path().filename().string();
+      if (it->is_directory(error) && !name.empty() && name.front() != '.') capture.recordings.emplace_back(name, it->path());
+    }
+    if (error) return absl::UnavailableError(absl::StrCat(recordings.string(), ": cannot list: ", error.message()));
+    std::sort(capture.recordings.begin(), capture.recordings.end());
+  }
+  if (capture.scan_dir.empty() && capture.recordings.empty()) {
+    return absl::NotFoundError(absl::StrCat(data_dir.string(),
+                                            ": not a capture folder (looked for scan/ and recordings/<participant>/)"));
+  }
+  return capture;
+}
+
+const std::vector<PipelineStep>& PipelineSteps() {
+  // Later stages append here, e.g. {"build_model", ...} writing OUT/slam and OUT/mesh.
+  static const std::vector<PipelineStep> steps = {
+      {"ingest", IngestTasks},
+  };
+  return steps;
+}
+
+absl::StatusOr<std::vector<TaskOutcome>> RunPipeline(const fs::path& data_dir, const fs::path& out_dir,
+                                                     const PipelineOptions& options) {
+  A3D_ASSIGN_OR_RETURN(const CaptureFolder capture, ReadCaptureFolder(data_dir));
+  A3D_RETURN_IF_ERROR(PrepareOutput(out_dir));
+  std::vector<TaskOutcome> outcomes;
+  const double step_share = 1.0 / static_cast<double>(PipelineSteps().size());
+  for (size_t s = 0; s < PipelineSteps().size(); ++s) {
+    const PipelineStep& step = PipelineSteps()[s];
+    const std::vector<PipelineTask> tasks = step.tasks(capture, out_dir);
+    for (size_t t = 0; t < tasks.size(); ++t) {
+      A3D_RETURN_IF_ERROR(options.progress.CheckCancelled(absl::StrCat(tasks[t].stage, " ", tasks[t].subject)));
+      const double base = step_share * (static_cast<double>(s) + static_cast<double>(t) / tasks.size());
+      const double share = step_share / static_cast<double>(tasks.size());
+      const Progress task_progress(
+          [&, base, share](double fraction, std::string_view message) {
+            options.progress.Report(base + share * fraction,
+                                    absl::StrCat(tasks[t].stage, " ", tasks[t].subject, ": ", ToAbsl(message)));
+          },
+          [&] { return options.progress.IsCancelled(); });
+      outcomes.push_back(RunTask(tasks[t], task_progress));
+      if (options.on_task) options.on_task(outcomes.back());
+    }
+  }
+  return outcomes;
+}
+
+}  // namespace a3d::workers

@@ -1,0 +1,101 @@
+// End to end: a3d-sim writes a tiny capture; `a3d-worker run all` ingests its scan and
+// recording into OUT/ingest/...; `a3d-worker run ingest` runs one stage with parameters;
+// bad usage and bad input exit 1 with the reason.
+
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "tests/support/test_support.h"
+
+namespace a3d {
+namespace {
+
+using ::testing::HasSubstr;
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+// As tests/sim_e2e_test.cc: one pass of the scan, a 2 s recording, a few seconds to write.
+constexpr char kTinyConfig[] = R"({
+  "shop": {"room_length_m": 4.0, "shelf_length_m": 2.5, "shelf_levels": 3},
+  "scan": {"passes": 1, "speed_m_s": 1.5, "rate_hz": 10},
+  "hd": {"rate_hz": 2},
+  "etg": {"max_duration_s": 2.0, "video_fps": 12, "targets": 1, "distractors_per_target": 1}
+})";
+
+std::string Worker(const std::string& args) { return std::string(A3D_WORKER_BINARY) + " " + args; }
+
+json ReadJson(const fs::path& path) { return json::parse(testing::ReadTextFile(path)); }
+
+// One TEST: ctest runs each in its own process and the capture is generated once.
+TEST(WorkerCli, RunAllRunOneAndRefusals) {
+  testing::TempDir dir;
+  testing::WriteTextFile(dir / "tiny.json", kTinyConfig);
+  const fs::path data = dir / "capture", out = dir / "out";
+  const auto sim = testing::RunCommand(std::string(A3D_SIM_BINARY) + " --seed 3 --config " +
+                                       testing::ShellQuote(dir / "tiny.json") + " --out " + testing::ShellQuote(data));
+  ASSERT_EQ(sim.exit_code, 0) << sim.err;
+
+  const auto all = testing::RunCommand(Worker("run all --data " + testing::ShellQuote(data) + " --out " +
+                                              testing::ShellQuote(out)));
+  ASSERT_EQ(all.exit_code, 0) << all.out << all.err;
+  EXPECT_THAT(all.out, ::testing::ContainsRegex("ingest +scan +ok .*RGB-D frames"));
+  EXPECT_THAT(all.out, ::testing::ContainsRegex("ingest +recordings/P01 +ok .*video frames decoded"));
+  EXPECT_THAT(all.out, HasSubstr("run all: 2 tasks over 1 stages, 2 succeeded, 0 failed"));
+  const json scan = ReadJson(out / "ingest/scan/summary.json");
+  EXPECT_EQ(scan["kind"], "scan");
+  EXPECT_EQ(scan["colour"]["files"]["present"], scan["colour"]["count"]);
+  EXPECT_EQ(scan["ingest"]["decoded_all_images"], true);
+  const json recording = ReadJson(out / "ingest/recordings/P01/summary.json");
+  EXPECT_EQ(recording["kind"], "recording");
+  EXPECT_EQ(recording["video"]["frames"], recording["scene_frames"]["count"]);
+  EXPECT_EQ(recording["video"]["frames_decoded"], true);
+  for (const char* subject : {"scan", "recordings/P01"}) {
+    for (const char* name : {"000.jpg", "003.jpg"}) {
+      EXPECT_TRUE(fs::exists(out / "ingest" / subject / "thumbnails" / name)) << subject << " " << name;
+    }
+  }
+
+  const auto again = testing::RunCommand(Worker("run all --data " + testing::ShellQuote(data) + " --out " +
+                                                testing::ShellQuote(out)));
+  EXPECT_EQ(again.exit_code, 1);
+  EXPECT_THAT(again.err, HasSubstr("already exists"));
+
+  const fs::path one = dir / "one";
+  const auto single = testing::RunCommand(Worker("run ingest --input " + testing::ShellQuote(data / "recordings/P01") +
+                                                 " --out " + testing::ShellQuote(one) + " --param thumbnails=1"));
+  ASSERT_EQ(single.exit_code, 0) << single.err;
+  EXPECT_THAT(single.out, HasSubstr("ingest: recording (a3d_sim)"));
+  EXPECT_THAT(single.out, HasSubstr("thumbnail_0"));
+  EXPECT_FALSE(fs::exists(one / "thumbnails/001.jpg"));
+
+  const auto typo = testing::RunCommand(Worker("run ingest --input " + testing::ShellQuote(data / "scan") + " --out " +
+                                               testing::ShellQuote(dir / "typo") + " --param thumbs=1"));
+  EXPECT_EQ(typo.exit_code, 1);
+  EXPECT_THAT(typo.err, HasSubstr("unknown parameter 'thumbs'"));
+  EXPECT_FALSE(fs::exists(dir / "typo"));  // nothing left of a failed run
+
+  // A truncated scene video: the task fails with the file named, the run exits 1.
+  testing::CopyTree(data, dir / "broken");
+  const std::string video = testing::ReadTextFile(dir / "broken/recordings/P01/scene.mp4");
+  testing::WriteTextFile(dir / "broken/recordings/P01/scene.mp4", video.substr(0, video.size() / 2));
+  const auto broken = testing::RunCommand(Worker("run all --data " + testing::ShellQuote(dir / "broken") + " --out " +
+                                                 testing::ShellQuote(dir / "broken-out")));
+  EXPECT_EQ(broken.exit_code, 1);
+  EXPECT_THAT(broken.out, ::testing::ContainsRegex("ingest +recordings/P01 +FAILED .*scene.mp4"));
+  EXPECT_THAT(broken.out, HasSubstr("1 succeeded, 1 failed"));
+  EXPECT_TRUE(fs::exists(dir / "broken-out/ingest/scan/summary.json"));
+  EXPECT_FALSE(fs::exists(dir / "broken-out/ingest/recordings/P01"));
+
+  const auto stages = testing::RunCommand(Worker("stages"));
+  EXPECT_EQ(stages.exit_code, 0);
+  EXPECT_THAT(stages.out, HasSubstr("ingest"));
+  const auto no_server = testing::RunCommand(Worker(""));
+  EXPECT_EQ(no_server.exit_code, 2);
+  EXPECT_THAT(no_server.err, HasSubstr("--server and --token are required"));
+}
+
+}  // namespace
+}  // namespace a3d
