@@ -14,18 +14,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-std::string MediaTypeForPath(const fs::path& path) {
-  const std::string ext = path.extension().string();
-  if (ext == ".png") return "image/png";
-  if (ext == ".jpg" || ext == ".jpeg") return "image/jpeg";
-  if (ext == ".mp4") return "video/mp4";
-  if (ext == ".csv") return "text/csv";
-  if (ext == ".json") return "application/json";
-  if (ext == ".txt") return "text/plain";
-  if (ext == ".ply") return "application/x-ply";
-  return "application/octet-stream";
-}
-
 class StoreBlobReader final : public BlobReader {
  public:
   StoreBlobReader(std::unique_ptr<BlobStream> stream, int64_t remaining)
@@ -145,7 +133,7 @@ absl::StatusOr<pb::BlobRef> ServiceImpl::StoreFolderAsTree(const fs::path& dir, 
   for (const fs::path& relative : files) {
     pb::TreeEntry* entry = tree.add_entries();
     entry->set_path(relative.generic_string());
-    A3D_ASSIGN_OR_RETURN(*entry->mutable_blob(), StoreFile(dir / relative, study_id, MediaTypeForPath(relative)));
+    A3D_ASSIGN_OR_RETURN(*entry->mutable_blob(), StoreFile(dir / relative, study_id, rpc::MediaTypeForPath(relative)));
   }
   return StoreBytes(rpc::TreeToJson(tree), study_id, rpc::kTreeMediaType);
 }

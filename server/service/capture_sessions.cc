@@ -155,7 +155,9 @@ absl::StatusOr<pb::CaptureResponse> ServiceImpl::HandleCapture(const Principal& 
       ++next_seq;
       return std::optional<pb::CaptureRequest>(std::move(message));
     };
-    A3D_RETURN_IF_ERROR(AssembleCapture(open, next, assembled));
+    CaptureLimits limits;
+    limits.max_message_bytes = options_.max_chunk_bytes;
+    A3D_RETURN_IF_ERROR(AssembleCapture(open, next, assembled, limits));
     const int64_t study_id = open.study_id().value();
     A3D_ASSIGN_OR_RETURN(pb::BlobRef tree, StoreFolderAsTree(assembled, study_id));
     const std::string name = open.name().empty() ? *session_id : open.name();
@@ -215,12 +217,14 @@ absl::StatusOr<pb::CaptureResponse> ServiceImpl::HandleCapture(const Principal& 
                                               " arrived after ", committed, "; expected ", committed + 1,
                                               " (a message was lost; reconnect and resend from ", committed + 1, ")"));
   }
-  if (static_cast<int64_t>(request.ByteSizeLong()) > options_.max_chunk_bytes + (int64_t{1} << 20)) {
+  if (static_cast<int64_t>(request.ByteSizeLong()) > options_.max_chunk_bytes) {
     return absl::ResourceExhaustedError(absl::StrCat("capture session ", *session_id, ": message ", request.seq(), " has ",
                                                      request.ByteSizeLong(), " bytes, more than the limit of ",
                                                      options_.max_chunk_bytes, " bytes per message"));
   }
-  A3D_RETURN_IF_ERROR(ValidateCaptureMessage(open, request));
+  CaptureLimits limits;
+  limits.max_message_bytes = options_.max_chunk_bytes;
+  A3D_RETURN_IF_ERROR(ValidateCaptureMessage(open, request, limits));
   A3D_RETURN_IF_ERROR(WriteMessageDurably(MessagePath(session_dir, request.seq()), request));
   {
     std::lock_guard lock(mu_);

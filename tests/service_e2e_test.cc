@@ -1,0 +1,404 @@
+// End to end on loopback, with the real programs: a3d-server, two a3d-worker processes and
+// a3d-capture replaying a tiny a3d-sim capture. Checks, in one run (ctest runs each TEST in
+// its own process, and the capture takes seconds to generate):
+//   - the capture streams in, the ingest jobs succeed, REST lists what was uploaded;
+//   - a worker that stops heartbeating loses its lease, another worker completes the job,
+//     and the first one's late completion is refused (nothing done twice);
+//   - the server killed (SIGKILL) mid-upload and restarted: the upload resumes, the blob
+//     verifies, and the workers carry on;
+//   - wrong token: 401 / UNAUTHENTICATED; analyst of another study: 403 / PERMISSION_DENIED;
+//   - oversized, truncated and checksum-mismatched uploads are refused, leaving nothing.
+#include <signal.h>
+
+#include <fstream>
+#include <random>
+#include <regex>
+#include <string>
+
+#include <grpcpp/grpcpp.h>
+#include <httplib.h>
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "attention3d/v1/access.grpc.pb.h"
+#include "attention3d/v1/blobs.grpc.pb.h"
+#include "attention3d/v1/jobs.grpc.pb.h"
+#include "attention3d/v1/studies.grpc.pb.h"
+#include "core/util/sha256.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "proto/rpc/blob_transfer.h"
+#include "proto/rpc/channel.h"
+#include "tests/support/test_support.h"
+
+namespace a3d {
+namespace {
+
+namespace fs = std::filesystem;
+namespace pb = ::attention3d::v1;
+using ::testing::HasSubstr;
+using testing::Subprocess;
+
+constexpr auto kStartTimeout = std::chrono::seconds(60);
+
+// A couple of seconds of everything (as in sim_e2e_test).
+constexpr char kTinyConfig[] = R"({
+  "shop": {"room_length_m": 4.0, "shelf_length_m": 2.5, "shelf_levels": 3},
+  "scan": {"passes": 1, "speed_m_s": 1.5, "rate_hz": 10},
+  "hd": {"rate_hz": 2},
+  "etg": {"max_duration_s": 2.0, "video_fps": 12, "targets": 1, "distractors_per_target": 1}
+})";
+
+struct Ports {
+  int grpc = 0;
+  int http = 0;
+};
+
+class Cluster {
+ public:
+  explicit Cluster(const fs::path& root) : root_(root) { fs::create_directories(root_ / "logs"); }
+
+  // Starts a3d-server on `ports` (0: pick) and returns the ports it listens on.
+  Ports StartServer(Ports ports = {}) {
+    server_ = Subprocess::Start({A3D_SERVER_BINARY, "--data-dir", (root_ / "server").string(), "--grpc-port",
+                                 std::to_string(ports.grpc), "--http-port", std::to_string(ports.http),
+                                 "--max-upload-bytes", std::to_string(8 << 20)},
+                                root_ / "logs" / "server.err");
+    // The one stdout line: "a3d-server: listening grpc=127.0.0.1:P http=127.0.0.1:Q".
+    const std::regex listening(R"(listening grpc=[^:]+:(\d+) http=[^:]+:(\d+))");
+    while (auto line = server_->ReadLine(kStartTimeout)) {
+      std::smatch match;
+      if (std::regex_search(*line, match, listening)) {
+        ports_ = {std::stoi(match[1]), std::stoi(match[2])};
+        return ports_;
+      }
+    }
+    ADD_FAILURE() << "a3d-server did not report its ports; stderr:\n" << testing::ReadTextFile(root_ / "logs" / "server.err");
+    return {};
+  }
+
+  void KillServer() {
+    server_->Signal(SIGKILL);
+    EXPECT_EQ(server_->Wait(), -SIGKILL);
+  }
+
+  std::string AdminToken() const {
+    std::string token = testing::ReadTextFile(root_ / "server" / "admin.token");
+    while (!token.empty() && (token.back() == '\n' || token.back() == ' ')) token.pop_back();
+    return token;
+  }
+
+  std::string grpc_address() const { return "127.0.0.1:" + std::to_string(ports_.grpc); }
+  const fs::path& root() const { return root_; }
+  Ports ports() const { return ports_; }
+
+ private:
+  fs::path root_;
+  std::unique_ptr<Subprocess> server_;
+  Ports ports_;
+};
+
+std::shared_ptr<grpc::Channel> Channel(const std::string& address) {
+  rpc::ChannelOptions options;
+  options.address = address;
+  auto channel = rpc::MakeChannel(options);
+  EXPECT_TRUE(channel.ok()) << channel.status();
+  return *channel;
+}
+
+std::string RandomBytes(size_t size, uint32_t seed) {
+  std::mt19937 random(seed);
+  std::string bytes(size, '\0');
+  for (char& c : bytes) c = static_cast<char>(random() & 0xff);
+  return bytes;
+}
+
+template <typename Response>
+absl::Status Call(const std::string& token, const std::function<grpc::Status(grpc::ClientContext*)>& call) {
+  grpc::ClientContext context;
+  rpc::PrepareContext(&context, token, std::chrono::seconds(30));
+  return rpc::FromGrpc(call(&context));
+}
+
+// Blocks on the WatchJob stream until the job reaches a final state.
+pb::Job WatchUntilFinal(pb::JobService::Stub& jobs, const std::string& token, int64_t job_id) {
+  grpc::ClientContext context;
+  rpc::PrepareContext(&context, token, std::chrono::seconds(240));
+  pb::WatchJobRequest request;
+  request.mutable_id()->set_value(job_id);
+  auto reader = jobs.WatchJob(&context, request);
+  pb::Job job;
+  pb::Job last;
+  while (reader->Read(&job)) last = job;
+  const grpc::Status status = reader->Finish();
+  EXPECT_TRUE(status.ok()) << status.error_message();
+  return last;
+}
+
+std::string CaptureCommand(const Cluster& cluster, const std::string& token, int64_t study, const std::string& what) {
+  return absl::StrCat(A3D_CAPTURE_BINARY, " --server ", cluster.grpc_address(), " --token ", token, " --study ", study,
+                      " --speed fast ", what);
+}
+
+TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
+  testing::TempDir dir;
+  // ------------------------------------------------------------------ a tiny capture
+  testing::WriteTextFile(dir / "tiny.json", kTinyConfig);
+  const fs::path capture = dir / "capture";
+  const auto sim = testing::RunCommand(absl::StrCat(A3D_SIM_BINARY, " --seed 3 --config ", (dir / "tiny.json").string(),
+                                                    " --out ", capture.string()));
+  ASSERT_EQ(sim.exit_code, 0) << sim.err;
+
+  // ------------------------------------------------------------------ server, study, tokens
+  Cluster cluster(dir / "cluster");
+  const Ports ports = cluster.StartServer();
+  ASSERT_GT(ports.grpc, 0);
+  const std::string admin = cluster.AdminToken();
+  ASSERT_FALSE(admin.empty());
+  auto channel = Channel(cluster.grpc_address());
+  auto studies = pb::StudyService::NewStub(channel);
+  auto access = pb::AccessService::NewStub(channel);
+  auto jobs = pb::JobService::NewStub(channel);
+  auto blobs = pb::BlobService::NewStub(channel);
+  auto workers_api = pb::WorkerService::NewStub(channel);
+
+  auto create_study = [&](const std::string& name) {
+    pb::CreateStudyRequest request;
+    request.set_name(name);
+    pb::Study study;
+    EXPECT_TRUE(Call<pb::Study>(admin, [&](auto* c) { return studies->CreateStudy(c, request, &study); }).ok());
+    return study.id().value();
+  };
+  const int64_t shop = create_study("shop");
+  const int64_t museum = create_study("museum");
+  auto create_token = [&](const std::string& name, pb::Role role, std::vector<int64_t> scope) {
+    pb::CreateTokenRequest request;
+    request.set_name(name);
+    request.set_role(role);
+    for (int64_t s : scope) request.add_study_ids()->set_value(s);
+    pb::CreateTokenResponse response;
+    EXPECT_TRUE(Call<pb::CreateTokenResponse>(admin, [&](auto* c) { return access->CreateToken(c, request, &response); }).ok());
+    return response.token();
+  };
+  const std::string worker_token = create_token("workers", pb::ROLE_WORKER, {});
+  const std::string capture_token = create_token("agent", pb::ROLE_CAPTURE, {shop});
+  const std::string museum_analyst = create_token("curator", pb::ROLE_ANALYST, {museum});
+
+  // ------------------------------------------------------------------ stream the scan
+  const auto scan_run = testing::RunCommand(CaptureCommand(cluster, capture_token, shop, "scan " + (capture / "scan").string()));
+  ASSERT_EQ(scan_run.exit_code, 0) << scan_run.out << scan_run.err;
+  pb::ListScansRequest list_scans;
+  list_scans.mutable_study_id()->set_value(shop);
+  pb::ListScansResponse scans;
+  ASSERT_TRUE(Call<pb::ListScansResponse>(admin, [&](auto* c) { return studies->ListScans(c, list_scans, &scans); }).ok());
+  ASSERT_EQ(scans.scans_size(), 1);
+  const int64_t scan_job = scans.scans(0).ingest_job_id().value();
+
+  // ------------------------------------------------------------------ a worker that dies
+  // This test leases the scan's ingest job as worker "doomed" and never heartbeats, which
+  // is what a killed worker looks like to the server.
+  pb::LeaseJobRequest lease_request;
+  lease_request.set_worker_id("doomed");
+  lease_request.add_job_types("ingest");
+  lease_request.set_lease_duration_ms(1500);
+  pb::LeaseJobResponse doomed;
+  ASSERT_TRUE(Call<pb::LeaseJobResponse>(worker_token, [&](auto* c) { return workers_api->LeaseJob(c, lease_request, &doomed); }).ok());
+  ASSERT_TRUE(doomed.leased());
+  ASSERT_EQ(doomed.job().id().value(), scan_job);
+
+  // ------------------------------------------------------------------ two real workers
+  std::vector<std::unique_ptr<Subprocess>> workers;
+  for (int i = 1; i <= 2; ++i) {
+    workers.push_back(Subprocess::Start({A3D_WORKER_BINARY, "--server", cluster.grpc_address(), "--token", worker_token,
+                                         "--worker-id", "w" + std::to_string(i), "--lease-ms", "5000"},
+                                        cluster.root() / "logs" / ("worker" + std::to_string(i) + ".err"),
+                                        cluster.root() / "logs" / ("worker" + std::to_string(i) + ".out")));
+  }
+
+  // ------------------------------------------------------------------ server killed mid-upload
+  const std::string big = RandomBytes(3 << 20, 7);
+  pb::CreateUploadRequest create_upload;
+  create_upload.mutable_study_id()->set_value(shop);
+  create_upload.set_size_bytes(static_cast<int64_t>(big.size()));
+  create_upload.set_sha256(Sha256Hex(big));
+  create_upload.set_media_type("application/octet-stream");
+  pb::Upload upload;
+  ASSERT_TRUE(Call<pb::Upload>(capture_token, [&](auto* c) { return blobs->CreateUpload(c, create_upload, &upload); }).ok());
+  {
+    grpc::ClientContext context;
+    rpc::PrepareContext(&context, capture_token, std::chrono::seconds(30));
+    pb::Upload after_first;
+    auto writer = blobs->UploadChunks(&context, &after_first);
+    pb::UploadChunk chunk;
+    chunk.set_upload_id(upload.upload_id());
+    chunk.set_offset(0);
+    chunk.set_data(big.substr(0, 1 << 20));
+    ASSERT_TRUE(writer->Write(chunk));
+    writer->WritesDone();
+    ASSERT_TRUE(writer->Finish().ok());
+    EXPECT_EQ(after_first.committed_bytes(), 1 << 20);
+  }
+  cluster.KillServer();
+  ASSERT_EQ(cluster.StartServer(ports).grpc, ports.grpc) << "restart on the same ports";
+  channel = Channel(cluster.grpc_address());
+  studies = pb::StudyService::NewStub(channel);
+  jobs = pb::JobService::NewStub(channel);
+  blobs = pb::BlobService::NewStub(channel);
+  workers_api = pb::WorkerService::NewStub(channel);
+  pb::GetUploadRequest get_upload;
+  get_upload.set_upload_id(upload.upload_id());
+  pb::Upload resumed;
+  // The restarted server may still be binding; gRPC waits for it with wait_for_ready.
+  // The first call may meet the connection the killed server left behind (UNAVAILABLE
+  // "Socket closed"), as any client would after a restart; it retries like they do.
+  absl::Status resumed_status;
+  for (int attempt = 0; attempt < 5; ++attempt) {
+    resumed_status = Call<pb::Upload>(capture_token, [&](auto* c) {
+      c->set_wait_for_ready(true);
+      return blobs->GetUpload(c, get_upload, &resumed);
+    });
+    if (!absl::IsUnavailable(resumed_status)) break;
+  }
+  ASSERT_TRUE(resumed_status.ok()) << resumed_status << "\n" << testing::ReadTextFile(cluster.root() / "logs" / "server.err");
+  EXPECT_EQ(resumed.committed_bytes(), 1 << 20);
+  EXPECT_EQ(resumed.state(), pb::UPLOAD_STATE_OPEN);
+  {
+    grpc::ClientContext context;
+    rpc::PrepareContext(&context, capture_token, std::chrono::seconds(30));
+    pb::Upload done;
+    auto writer = blobs->UploadChunks(&context, &done);
+    for (int64_t offset = resumed.committed_bytes(); offset < static_cast<int64_t>(big.size()); offset += 1 << 20) {
+      pb::UploadChunk chunk;
+      chunk.set_upload_id(upload.upload_id());
+      chunk.set_offset(offset);
+      chunk.set_data(big.substr(offset, 1 << 20));
+      ASSERT_TRUE(writer->Write(chunk));
+    }
+    writer->WritesDone();
+    ASSERT_TRUE(writer->Finish().ok());
+    EXPECT_EQ(done.state(), pb::UPLOAD_STATE_COMPLETE);
+    EXPECT_EQ(done.blob().sha256(), Sha256Hex(big));
+  }
+  {
+    rpc::TransferOptions options;
+    options.token = capture_token;
+    pb::BlobRef ref;
+    ref.set_sha256(Sha256Hex(big));
+    ref.set_size_bytes(static_cast<int64_t>(big.size()));
+    auto bytes = rpc::DownloadBlobBytes(*blobs, ref, options);
+    ASSERT_TRUE(bytes.ok()) << bytes.status();
+    EXPECT_TRUE(*bytes == big) << "the resumed blob reads back verified and equal";
+  }
+
+  // ------------------------------------------------------------------ failover completes the job
+  const pb::Job scan_ingest = WatchUntilFinal(*jobs, admin, scan_job);
+  EXPECT_EQ(scan_ingest.state(), pb::JOB_STATE_SUCCEEDED) << scan_ingest.last_error();
+  EXPECT_EQ(scan_ingest.attempts(), 2) << "the doomed worker's lease expired; one more attempt ran";
+  EXPECT_NE(scan_ingest.worker_id(), "doomed");
+  EXPECT_THAT(scan_ingest.last_error(), HasSubstr("doomed"));
+  EXPECT_GT(scan_ingest.outputs_size(), 0);
+  pb::CompleteJobRequest late;
+  *late.mutable_id() = doomed.job().id();
+  late.set_lease_token(doomed.lease_token());
+  late.set_succeeded(true);
+  pb::Job ignored;
+  const absl::Status late_status =
+      Call<pb::Job>(worker_token, [&](auto* c) { return workers_api->CompleteJob(c, late, &ignored); });
+  EXPECT_EQ(late_status.code(), absl::StatusCode::kFailedPrecondition) << late_status;
+
+  // ------------------------------------------------------------------ stream the recording
+  const auto recording_run = testing::RunCommand(
+      CaptureCommand(cluster, capture_token, shop, "recording " + (capture / "recordings" / "P01").string() + " --participant P01"));
+  ASSERT_EQ(recording_run.exit_code, 0) << recording_run.out << recording_run.err;
+  pb::ListRecordingsRequest list_recordings;
+  list_recordings.mutable_study_id()->set_value(shop);
+  pb::ListRecordingsResponse recordings;
+  ASSERT_TRUE(Call<pb::ListRecordingsResponse>(admin, [&](auto* c) {
+                return studies->ListRecordings(c, list_recordings, &recordings);
+              }).ok());
+  ASSERT_EQ(recordings.recordings_size(), 1);
+  const pb::Job recording_ingest = WatchUntilFinal(*jobs, admin, recordings.recordings(0).ingest_job_id().value());
+  EXPECT_EQ(recording_ingest.state(), pb::JOB_STATE_SUCCEEDED) << recording_ingest.last_error();
+
+  // ------------------------------------------------------------------ REST lists what came in
+  httplib::Client http("127.0.0.1", ports.http);
+  const httplib::Headers auth = {{"Authorization", "Bearer " + admin}};
+  auto listed = http.Get(absl::StrCat("/v1/studies/", shop, "/scans").c_str(), auth);
+  ASSERT_TRUE(listed);
+  ASSERT_EQ(listed->status, 200) << listed->body;
+  const auto scans_json = nlohmann::json::parse(listed->body);
+  ASSERT_EQ(scans_json["scans"].size(), 1u);
+  EXPECT_EQ(scans_json["scans"][0]["state"], "CAPTURE_STATE_READY");
+  EXPECT_NE(scans_json["scans"][0].value("frameCount", std::string("0")), "0") << "the ingest summary fills it";
+  listed = http.Get(absl::StrCat("/v1/studies/", shop, "/recordings").c_str(), auth);
+  ASSERT_TRUE(listed);
+  ASSERT_EQ(listed->status, 200) << listed->body;
+  const auto recordings_json = nlohmann::json::parse(listed->body);
+  ASSERT_EQ(recordings_json["recordings"].size(), 1u);
+  EXPECT_EQ(recordings_json["recordings"][0]["state"], "CAPTURE_STATE_READY");
+  listed = http.Get(absl::StrCat("/v1/studies/", shop, "/participants").c_str(), auth);
+  ASSERT_TRUE(listed);
+  EXPECT_THAT(listed->body, HasSubstr("\"P01\""));
+  listed = http.Get(absl::StrCat("/v1/studies/", shop, "/results").c_str(), auth);
+  ASSERT_TRUE(listed);
+  EXPECT_THAT(listed->body, HasSubstr("ingest.summary"));
+
+  // ------------------------------------------------------------------ access control
+  auto unauthenticated = http.Get("/v1/studies", {{"Authorization", "Bearer a3d_not_a_token"}});
+  ASSERT_TRUE(unauthenticated);
+  EXPECT_EQ(unauthenticated->status, 401);
+  pb::ListStudiesResponse ignored_list;
+  EXPECT_EQ(Call<pb::ListStudiesResponse>("a3d_not_a_token", [&](auto* c) {
+              return studies->ListStudies(c, pb::ListStudiesRequest(), &ignored_list);
+            }).code(),
+            absl::StatusCode::kUnauthenticated);
+  auto forbidden = http.Get(absl::StrCat("/v1/studies/", shop, "/recordings").c_str(),
+                            {{"Authorization", "Bearer " + museum_analyst}});
+  ASSERT_TRUE(forbidden);
+  EXPECT_EQ(forbidden->status, 403) << forbidden->body;
+  EXPECT_EQ(Call<pb::ListRecordingsResponse>(museum_analyst, [&](auto* c) {
+              return studies->ListRecordings(c, list_recordings, &recordings);
+            }).code(),
+            absl::StatusCode::kPermissionDenied);
+  EXPECT_EQ(http.Get("/healthz")->status, 200);
+
+  // ------------------------------------------------------------------ bad uploads leave nothing
+  // Oversized: the server runs with --max-upload-bytes 8 MiB.
+  const std::string small = "attention";
+  nlohmann::json oversized = {{"studyId", {{"value", std::to_string(shop)}}}, {"sizeBytes", std::to_string(9 << 20)},
+                              {"sha256", Sha256Hex(small)}};
+  auto too_big = http.Post("/v1/uploads", auth, oversized.dump(), "application/json");
+  ASSERT_TRUE(too_big);
+  EXPECT_EQ(too_big->status, 413) << too_big->body;
+  EXPECT_THAT(too_big->body, HasSubstr("--max-upload-bytes"));
+  // Checksum mismatch: declared for other bytes.
+  nlohmann::json mismatched = {{"studyId", {{"value", std::to_string(shop)}}}, {"sizeBytes", std::to_string(small.size())},
+                               {"sha256", Sha256Hex("other bytes")}};
+  auto created = http.Post("/v1/uploads", auth, mismatched.dump(), "application/json");
+  ASSERT_TRUE(created);
+  ASSERT_EQ(created->status, 200) << created->body;
+  const std::string mismatch_id = nlohmann::json::parse(created->body)["uploadId"];
+  auto put = http.Put(("/v1/uploads/" + mismatch_id + "?offset=0").c_str(), auth, small, "application/octet-stream");
+  ASSERT_TRUE(put);
+  EXPECT_EQ(put->status, 422) << put->body;
+  EXPECT_THAT(put->body, HasSubstr("discarded"));
+  EXPECT_EQ(http.Get(("/v1/blobs/" + Sha256Hex(small)).c_str(), auth)->status, 404);
+  EXPECT_EQ(http.Get(("/v1/uploads/" + mismatch_id).c_str(), auth)->status, 404);
+  // Truncated: only part of the bytes arrive; the upload stays open and invisible.
+  nlohmann::json truncated = {{"studyId", {{"value", std::to_string(shop)}}}, {"sizeBytes", std::to_string(small.size())},
+                              {"sha256", Sha256Hex(small)}};
+  created = http.Post("/v1/uploads", auth, truncated.dump(), "application/json");
+  ASSERT_TRUE(created);
+  const std::string truncated_id = nlohmann::json::parse(created->body)["uploadId"];
+  put = http.Put(("/v1/uploads/" + truncated_id + "?offset=0").c_str(), auth, small.substr(0, 4), "application/octet-stream");
+  ASSERT_TRUE(put);
+  EXPECT_EQ(put->status, 200) << put->body;
+  EXPECT_EQ(nlohmann::json::parse(put->body)["state"], "UPLOAD_STATE_OPEN");
+  EXPECT_EQ(http.Get(("/v1/blobs/" + Sha256Hex(small)).c_str(), auth)->status, 404);
+
+  for (auto& worker : workers) worker->Signal(SIGTERM);
+  for (auto& worker : workers) EXPECT_EQ(worker->Wait(), 0) << testing::ReadTextFile(worker->stderr_file());
+}
+
+}  // namespace
+}  // namespace a3d
