@@ -14,3 +14,12 @@ a3d_benchmark(raycast_bench a3d_raycast)
 if(TARGET a3d_sim)
   a3d_benchmark(render_bench a3d_sim)
 endif()
+
+# The service in process (Service + ApiServer on loopback), timed by a plain JSON-printing
+# harness rather than Google Benchmark: build-*/bench/service_bench [--repeats 5].
+if(TARGET a3d_service AND TARGET a3d_server_api)
+  add_executable(service_bench service_bench.cc)
+  target_link_libraries(service_bench PRIVATE a3d_service a3d_server_api a3d_rpc a3d_util
+                        CLI11::CLI11 nlohmann_json::nlohmann_json)
+  target_compile_definitions(service_bench PRIVATE A3D_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
+endif()

@@ -87,6 +87,9 @@ absl::Status SendChunks(pb::BlobService::Stub& stub, const UploadSource& source,
                         const TransferOptions& options, pb::Upload* upload) {
   grpc::ClientContext context;
   PrepareContext(&context, options.token);
+  // Blob bytes are mostly compressed already (video, PNG, JPEG); gzip on them cost 6x in
+  // upload throughput (bench/service_bench: 35 vs 238 MiB/s), so chunks go uncompressed.
+  context.set_compression_algorithm(GRPC_COMPRESS_NONE);
   pb::Upload response;
   std::unique_ptr<grpc::ClientWriter<pb::UploadChunk>> writer = stub.UploadChunks(&context, &response);
   int64_t offset = upload->committed_bytes();
