@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The main job, as far as it exists today (see README "What the demo does"): builds, writes
 # a synthetic shop-floor capture with a3d-sim, inspects its scan and recording, scores the
-# ground truth against itself with a3d-eval, then inspects and imports every real sample
-# recording and scan in ../shared/data.
+# ground truth against itself with a3d-eval, runs the service on it (deploy/service_demo.sh:
+# a3d-server + a3d-worker, a3d-capture streams the scan and the recording, every job type
+# runs, the results are printed), then inspects and imports every real sample recording and
+# scan in ../shared/data.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 BUILD_DIR="${A3D_BUILD_DIR:-$ROOT/build}"
@@ -26,6 +28,9 @@ echo "== a3d-eval self-check (ground truth scored against itself: all errors 0)"
 "$BUILD_DIR/client/a3d-eval" --data "$OUT/sim" --write-groundtruth-results "$OUT/sim-groundtruth-results"
 "$BUILD_DIR/client/a3d-eval" --data "$OUT/sim" --results "$OUT/sim-groundtruth-results" > "$OUT/sim-selfcheck.json"
 echo "   report: $OUT/sim-selfcheck.json; previews: $OUT/sim/preview/"
+
+echo "== the service: a3d-server and a3d-worker on loopback; a3d-capture streams the capture"
+bash "$ROOT/deploy/service_demo.sh" "$OUT/sim" "$OUT/service"
 
 if [[ ! -d "$DATA" ]]; then
   echo "demo: no real sample data at $DATA (set A3D_SHARED_DATA); done."

@@ -160,7 +160,10 @@ absl::StatusOr<pb::CaptureResponse> ServiceImpl::HandleCapture(const Principal& 
     A3D_RETURN_IF_ERROR(AssembleCapture(open, next, assembled, limits));
     const int64_t study_id = open.study_id().value();
     A3D_ASSIGN_OR_RETURN(pb::BlobRef tree, StoreFolderAsTree(assembled, study_id));
-    const std::string name = open.name().empty() ? *session_id : open.name();
+    // Unnamed captures are called after what they are: "scan", or the participant's label.
+    const std::string name = !open.name().empty() ? open.name()
+                             : open.kind() == pb::CAPTURE_KIND_SCAN ? std::string("scan")
+                                                                    : open.participant_label();
     if (open.kind() == pb::CAPTURE_KIND_SCAN) {
       pb::CreateScanRequest create;
       create.mutable_study_id()->set_value(study_id);
