@@ -41,13 +41,6 @@ using testing::Subprocess;
 
 constexpr auto kStartTimeout = std::chrono::seconds(60);
 
-// A couple of seconds of everything (as in sim_e2e_test).
-constexpr char kTinyConfig[] = R"({
-  "shop": {"room_length_m": 4.0, "shelf_length_m": 2.5, "shelf_levels": 3},
-  "scan": {"passes": 1, "speed_m_s": 1.5, "rate_hz": 10},
-  "hd": {"rate_hz": 2},
-  "etg": {"max_duration_s": 2.0, "video_fps": 12, "targets": 1, "distractors_per_target": 1}
-})";
 
 struct Ports {
   int grpc = 0;
@@ -143,7 +136,7 @@ std::string CaptureCommand(const Cluster& cluster, const std::string& token, int
 TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
   testing::TempDir dir;
   // ------------------------------------------------------------------ a tiny capture
-  testing::WriteTextFile(dir / "tiny.json", kTinyConfig);
+  testing::WriteTextFile(dir / "tiny.json", testing::kTinySimConfig);
   const fs::path capture = dir / "capture";
   const auto sim = testing::RunCommand(absl::StrCat(A3D_SIM_BINARY, " --seed 3 --config ", (dir / "tiny.json").string(),
                                                     " --out ", capture.string()));

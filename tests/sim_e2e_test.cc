@@ -22,21 +22,13 @@ using Run = testing::CommandResult;
 
 Run Execute(const std::string& command) { return testing::RunCommand(command); }
 
-// A few seconds of everything: one pass of the scan, a 2 s recording.
-constexpr char kTinyConfig[] = R"({
-  "shop": {"room_length_m": 4.0, "shelf_length_m": 2.5, "shelf_levels": 3},
-  "scan": {"passes": 1, "speed_m_s": 1.5, "rate_hz": 10},
-  "hd": {"rate_hz": 2},
-  "etg": {"max_duration_s": 2.0, "video_fps": 12, "targets": 1, "distractors_per_target": 1}
-})";
-
 // ctest runs every TEST in its own process, so one generated data set serves all checks
 // through one TEST (SetUpTestSuite would regenerate it per check).
 class SimEndToEnd {
  public:
   static void SetUp() {
     dir_ = new testing::TempDir();
-    testing::WriteTextFile(*dir_ / "tiny.json", kTinyConfig);
+    testing::WriteTextFile(*dir_ / "tiny.json", testing::kTinySimConfig);
     first_ = new Run(Execute(Sim("--seed 5 --config " + (*dir_ / "tiny.json").string() + " --out " + (*dir_ / "d").string())));
   }
   static void TearDown() {

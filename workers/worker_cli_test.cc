@@ -17,13 +17,6 @@ using ::testing::HasSubstr;
 namespace fs = std::filesystem;
 using json = nlohmann::json;
 
-// As tests/sim_e2e_test.cc: one pass of the scan, a 2 s recording, a few seconds to write.
-constexpr char kTinyConfig[] = R"({
-  "shop": {"room_length_m": 4.0, "shelf_length_m": 2.5, "shelf_levels": 3},
-  "scan": {"passes": 1, "speed_m_s": 1.5, "rate_hz": 10},
-  "hd": {"rate_hz": 2},
-  "etg": {"max_duration_s": 2.0, "video_fps": 12, "targets": 1, "distractors_per_target": 1}
-})";
 
 std::string Worker(const std::string& args) { return std::string(A3D_WORKER_BINARY) + " " + args; }
 
@@ -32,7 +25,7 @@ json ReadJson(const fs::path& path) { return json::parse(testing::ReadTextFile(p
 // One TEST: ctest runs each in its own process and the capture is generated once.
 TEST(WorkerCli, RunAllRunOneAndRefusals) {
   testing::TempDir dir;
-  testing::WriteTextFile(dir / "tiny.json", kTinyConfig);
+  testing::WriteTextFile(dir / "tiny.json", testing::kTinySimConfig);
   const fs::path data = dir / "capture", out = dir / "out";
   const auto sim = testing::RunCommand(std::string(A3D_SIM_BINARY) + " --seed 3 --config " +
                                        testing::ShellQuote(dir / "tiny.json") + " --out " + testing::ShellQuote(data));

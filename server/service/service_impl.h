@@ -107,6 +107,12 @@ class ServiceImpl final : public Service {
                                          const std::string& media_type);
   absl::StatusOr<pb::BlobRef> StoreFolderAsTree(const std::filesystem::path& dir, int64_t study_id);
   absl::StatusOr<pb::Upload> LoadUpload(std::string_view upload_id);
+  // The first column of every row of `sql`, whose one parameter is `parameter` (mu_ held).
+  absl::StatusOr<std::vector<int64_t>> QueryIds(std::string_view sql, int64_t parameter);
+  // Queues the ingest job of a new scan or recording row and links it (mu_ held, in the
+  // transaction that inserted the row).
+  absl::Status QueueIngestJob(int64_t study_id, const pb::JobSubject& subject, const std::string& tree_sha256,
+                              std::string_view table, int64_t row_id);
 
   // Jobs (mu_ held).
   absl::StatusOr<pb::Job> InsertJob(int64_t study_id, const std::string& type, const pb::JobSubject& subject,

@@ -173,6 +173,29 @@ absl::StatusOr<pb::Recording> ServiceImpl::LoadRecording(int64_t id) {
   return recording;
 }
 
+absl::StatusOr<std::vector<int64_t>> ServiceImpl::QueryIds(std::string_view sql, int64_t parameter) {
+  A3D_ASSIGN_OR_RETURN(Statement query, db_->Prepare(sql));
+  query.Bind(1, parameter);
+  std::vector<int64_t> ids;
+  while (true) {
+    A3D_ASSIGN_OR_RETURN(bool row, query.Step());
+    if (!row) break;
+    ids.push_back(query.ColumnInt64(0));
+  }
+  return ids;
+}
+
+absl::Status ServiceImpl::QueueIngestJob(int64_t study_id, const pb::JobSubject& subject,
+                                         const std::string& tree_sha256, std::string_view table, int64_t row_id) {
+  A3D_ASSIGN_OR_RETURN(pb::BlobRef tree, LoadBlob(tree_sha256));
+  A3D_ASSIGN_OR_RETURN(pb::Job job, InsertJob(study_id, "ingest", subject, {{"tree", tree}}, {},
+                                              options_.default_max_attempts, "{}"));
+  A3D_ASSIGN_OR_RETURN(Statement link,
+                       db_->Prepare(absl::StrCat("UPDATE ", ToAbsl(table), " SET ingest_job_id = ? WHERE id = ?")));
+  link.Bind(1, job.id().value()).Bind(2, row_id);
+  return link.Run();
+}
+
 // ---------------------------------------------------------------------------- studies
 
 absl::StatusOr<pb::Study> ServiceImpl::CreateStudy(const Principal& principal, const pb::CreateStudyRequest& request) {
@@ -250,14 +273,7 @@ absl::StatusOr<pb::ListParticipantsResponse> ServiceImpl::ListParticipants(
   A3D_RETURN_IF_ERROR(Authorize(principal, Action::kReadStudy, study_id));
   std::lock_guard lock(mu_);
   A3D_RETURN_IF_ERROR(RequireStudyExists(study_id));
-  A3D_ASSIGN_OR_RETURN(Statement query, db_->Prepare("SELECT id FROM participants WHERE study_id = ? ORDER BY id"));
-  query.Bind(1, study_id);
-  std::vector<int64_t> ids;
-  while (true) {
-    A3D_ASSIGN_OR_RETURN(bool row, query.Step());
-    if (!row) break;
-    ids.push_back(query.ColumnInt64(0));
-  }
+  A3D_ASSIGN_OR_RETURN(std::vector<int64_t> ids, QueryIds("SELECT id FROM participants WHERE study_id = ? ORDER BY id", study_id));
   pb::ListParticipantsResponse response;
   for (int64_t id : ids) {
     A3D_ASSIGN_OR_RETURN(*response.add_participants(), LoadParticipant(id));
@@ -287,12 +303,7 @@ absl::StatusOr<pb::Scan> ServiceImpl::CreateScan(const Principal& principal, con
       scan_id = db_->LastInsertRowId();
       pb::JobSubject subject;
       subject.mutable_scan_id()->set_value(scan_id);
-      A3D_ASSIGN_OR_RETURN(pb::BlobRef tree, LoadBlob(request.tree().sha256()));
-      A3D_ASSIGN_OR_RETURN(pb::Job job, InsertJob(study_id, "ingest", subject, {{"tree", tree}}, {},
-                                                  options_.default_max_attempts, "{}"));
-      A3D_ASSIGN_OR_RETURN(Statement link, db_->Prepare("UPDATE scans SET ingest_job_id = ? WHERE id = ?"));
-      link.Bind(1, job.id().value()).Bind(2, scan_id);
-      return link.Run();
+      return QueueIngestJob(study_id, subject, request.tree().sha256(), "scans", scan_id);
     }));
     NotifyJobChange();
     return LoadScan(scan_id);
@@ -312,14 +323,7 @@ absl::StatusOr<pb::ListScansResponse> ServiceImpl::ListScans(const Principal& pr
   A3D_RETURN_IF_ERROR(Authorize(principal, Action::kReadStudy, study_id));
   std::lock_guard lock(mu_);
   A3D_RETURN_IF_ERROR(RequireStudyExists(study_id));
-  A3D_ASSIGN_OR_RETURN(Statement query, db_->Prepare("SELECT id FROM scans WHERE study_id = ? ORDER BY id"));
-  query.Bind(1, study_id);
-  std::vector<int64_t> ids;
-  while (true) {
-    A3D_ASSIGN_OR_RETURN(bool row, query.Step());
-    if (!row) break;
-    ids.push_back(query.ColumnInt64(0));
-  }
+  A3D_ASSIGN_OR_RETURN(std::vector<int64_t> ids, QueryIds("SELECT id FROM scans WHERE study_id = ? ORDER BY id", study_id));
   pb::ListScansResponse response;
   for (int64_t id : ids) {
     A3D_ASSIGN_OR_RETURN(*response.add_scans(), LoadScan(id));
@@ -353,12 +357,7 @@ absl::StatusOr<pb::Recording> ServiceImpl::CreateRecording(const Principal& prin
     recording_id = db_->LastInsertRowId();
     pb::JobSubject subject;
     subject.mutable_recording_id()->set_value(recording_id);
-    A3D_ASSIGN_OR_RETURN(pb::BlobRef tree, LoadBlob(request.tree().sha256()));
-    A3D_ASSIGN_OR_RETURN(pb::Job job, InsertJob(study_id, "ingest", subject, {{"tree", tree}}, {},
-                                                options_.default_max_attempts, "{}"));
-    A3D_ASSIGN_OR_RETURN(Statement link, db_->Prepare("UPDATE recordings SET ingest_job_id = ? WHERE id = ?"));
-    link.Bind(1, job.id().value()).Bind(2, recording_id);
-    return link.Run();
+    return QueueIngestJob(study_id, subject, request.tree().sha256(), "recordings", recording_id);
   }));
   NotifyJobChange();
   return LoadRecording(recording_id);
@@ -378,14 +377,7 @@ absl::StatusOr<pb::ListRecordingsResponse> ServiceImpl::ListRecordings(const Pri
   A3D_RETURN_IF_ERROR(Authorize(principal, Action::kReadStudy, study_id));
   std::lock_guard lock(mu_);
   A3D_RETURN_IF_ERROR(RequireStudyExists(study_id));
-  A3D_ASSIGN_OR_RETURN(Statement query, db_->Prepare("SELECT id FROM recordings WHERE study_id = ? ORDER BY id"));
-  query.Bind(1, study_id);
-  std::vector<int64_t> ids;
-  while (true) {
-    A3D_ASSIGN_OR_RETURN(bool row, query.Step());
-    if (!row) break;
-    ids.push_back(query.ColumnInt64(0));
-  }
+  A3D_ASSIGN_OR_RETURN(std::vector<int64_t> ids, QueryIds("SELECT id FROM recordings WHERE study_id = ? ORDER BY id", study_id));
   pb::ListRecordingsResponse response;
   for (int64_t id : ids) {
     A3D_ASSIGN_OR_RETURN(*response.add_recordings(), LoadRecording(id));

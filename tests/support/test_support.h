@@ -47,6 +47,15 @@ std::string ShellQuote(const std::filesystem::path& path);
 // Copies a directory tree (for making corrupted copies of real samples).
 void CopyTree(const std::filesystem::path& from, const std::filesystem::path& to);
 
+// An a3d-sim configuration small enough for end-to-end tests: one pass of the scan at
+// 10 Hz, a 2 s recording; a few seconds to generate.
+inline constexpr char kTinySimConfig[] = R"({
+  "shop": {"room_length_m": 4.0, "shelf_length_m": 2.5, "shelf_levels": 3},
+  "scan": {"passes": 1, "speed_m_s": 1.5, "rate_hz": 10},
+  "hd": {"rate_hz": 2},
+  "etg": {"max_duration_s": 2.0, "video_fps": 12, "targets": 1, "distractors_per_target": 1}
+})";
+
 // A child process for end-to-end tests of the servers: stdout is either a pipe read line by
 // line (how a test learns the ports a server picked) or a file; stderr goes to a file that
 // failure messages can quote. The destructor kills (SIGKILL) and reaps a child still running.
