@@ -3,7 +3,8 @@
 // its own process, and the capture takes seconds to generate):
 //   - the capture streams in, the ingest jobs succeed, REST lists what was uploaded;
 //   - a worker that stops heartbeating loses its lease, another worker completes the job,
-//     and the first one's late completion is refused (nothing done twice);
+//     and the first one's late completion is refused (nothing done twice); a real worker
+//     killed with SIGKILL mid-job: its lease expires and another worker completes the job;
 //   - the server killed (SIGKILL) mid-upload and restarted: the upload resumes, the blob
 //     verifies, and the workers carry on;
 //   - wrong token: 401 / UNAUTHENTICATED; analyst of another study: 403 / PERMISSION_DENIED;
@@ -21,6 +22,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "attention3d/v1/access.grpc.pb.h"
+#include "attention3d/v1/analytics.grpc.pb.h"
 #include "attention3d/v1/blobs.grpc.pb.h"
 #include "attention3d/v1/jobs.grpc.pb.h"
 #include "attention3d/v1/studies.grpc.pb.h"
@@ -391,6 +393,55 @@ TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
 
   for (auto& worker : workers) worker->Signal(SIGTERM);
   for (auto& worker : workers) EXPECT_EQ(worker->Wait(), 0) << testing::ReadTextFile(worker->stderr_file());
+  workers.clear();
+
+  // ------------------------------------------------------------------ a real worker killed mid-job
+  // Re-ingest the recording (the stage decodes its whole video: seconds of work). Worker
+  // "victim" is the only one running; the moment the job shows it leased, the worker is
+  // killed with SIGKILL. Its lease expires and worker "heir" completes the job.
+  pb::SubmitJobRequest again;
+  again.set_type("ingest");
+  *again.mutable_subject()->mutable_recording_id() = recordings.recordings(0).id();
+  pb::Job resubmitted;
+  ASSERT_TRUE(Call<pb::Job>(admin, [&](auto* c) { return jobs->SubmitJob(c, again, &resubmitted); }).ok());
+  auto start_worker = [&](const std::string& id) {
+    return Subprocess::Start({A3D_WORKER_BINARY, "--server", cluster.grpc_address(), "--token", worker_token,
+                              "--worker-id", id, "--lease-ms", "2000"},
+                             cluster.root() / "logs" / (id + ".err"), cluster.root() / "logs" / (id + ".out"));
+  };
+  auto victim = start_worker("victim");
+  {
+    grpc::ClientContext context;
+    rpc::PrepareContext(&context, admin, std::chrono::seconds(120));
+    pb::WatchJobRequest watch;
+    *watch.mutable_id() = resubmitted.id();
+    auto reader = jobs->WatchJob(&context, watch);
+    pb::Job seen;
+    while (reader->Read(&seen) && seen.state() == pb::JOB_STATE_QUEUED) {
+    }
+    victim->Signal(SIGKILL);
+    EXPECT_EQ(victim->Wait(), -SIGKILL);
+    ASSERT_EQ(seen.state(), pb::JOB_STATE_LEASED) << "the victim was killed before it finished";
+    ASSERT_EQ(seen.worker_id(), "victim");
+    context.TryCancel();
+  }
+  auto heir = start_worker("heir");
+  const pb::Job recovered = WatchUntilFinal(*jobs, admin, resubmitted.id().value());
+  EXPECT_EQ(recovered.state(), pb::JOB_STATE_SUCCEEDED) << recovered.last_error();
+  EXPECT_EQ(recovered.attempts(), 2);
+  EXPECT_EQ(recovered.worker_id(), "heir");
+  EXPECT_THAT(recovered.last_error(), HasSubstr("victim"));
+  // Its outputs were recorded once: one ingest.summary result for this job.
+  pb::ListResultsRequest by_job;
+  by_job.mutable_study_id()->set_value(shop);
+  by_job.set_kind("ingest.summary");
+  *by_job.mutable_job_id() = resubmitted.id();
+  auto analytics = pb::AnalyticsService::NewStub(channel);
+  pb::ListResultsResponse results;
+  ASSERT_TRUE(Call<pb::ListResultsResponse>(admin, [&](auto* c) { return analytics->ListResults(c, by_job, &results); }).ok());
+  EXPECT_EQ(results.results_size(), 1);
+  heir->Signal(SIGTERM);
+  EXPECT_EQ(heir->Wait(), 0) << testing::ReadTextFile(heir->stderr_file());
 }
 
 }  // namespace
