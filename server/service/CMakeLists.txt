@@ -8,4 +8,4 @@ target_link_libraries(a3d_service
   PRIVATE a3d_rpc a3d_server_capture a3d_eval_aoi a3d_util nlohmann_json::nlohmann_json)
 target_compile_options(a3d_service PRIVATE -Wall -Wextra -Wno-unused-parameter)
 
-a3d_test(NAME service_test SOURCES service_test.cc DEPS a3d_service a3d_rpc)
+a3d_test(NAME service_test SOURCES service_test.cc DEPS a3d_service a3d_rpc a3d_scan opencv_imgcodecs)

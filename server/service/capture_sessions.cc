@@ -161,6 +161,7 @@ absl::StatusOr<pb::CaptureResponse> ServiceImpl::HandleCapture(const Principal& 
     const int64_t study_id = open.study_id().value();
     A3D_ASSIGN_OR_RETURN(pb::BlobRef tree, StoreFolderAsTree(assembled, study_id));
     // Unnamed captures are called after what they are: "scan", or the participant's label.
+    const FinishingCapture finishing{*session_id, committed};
     const std::string name = !open.name().empty() ? open.name()
                              : open.kind() == pb::CAPTURE_KIND_SCAN ? std::string("scan")
                                                                     : open.participant_label();
@@ -169,7 +170,7 @@ absl::StatusOr<pb::CaptureResponse> ServiceImpl::HandleCapture(const Principal& 
       create.mutable_study_id()->set_value(study_id);
       create.set_name(name);
       *create.mutable_tree() = tree;
-      A3D_ASSIGN_OR_RETURN(pb::Scan scan, CreateScan(principal, create));
+      A3D_ASSIGN_OR_RETURN(pb::Scan scan, RegisterScan(principal, create, &finishing));
       *response.mutable_scan_id() = scan.id();
       *response.mutable_ingest_job_id() = scan.ingest_job_id();
     } else {
@@ -193,19 +194,12 @@ absl::StatusOr<pb::CaptureResponse> ServiceImpl::HandleCapture(const Principal& 
       create.mutable_participant_id()->set_value(participant_id);
       create.set_name(name);
       *create.mutable_tree() = tree;
-      A3D_ASSIGN_OR_RETURN(pb::Recording recording, CreateRecording(principal, create));
+      A3D_ASSIGN_OR_RETURN(pb::Recording recording, RegisterRecording(principal, create, &finishing));
       *response.mutable_recording_id() = recording.id();
       *response.mutable_ingest_job_id() = recording.ingest_job_id();
     }
     response.set_committed_seq(committed);
     response.set_finished(true);
-    {
-      std::lock_guard lock(mu_);
-      A3D_ASSIGN_OR_RETURN(Statement update,
-                           db_->Prepare("UPDATE capture_sessions SET finished = 1, response_json = ?, updated_unix_ns = ? WHERE id = ?"));
-      update.Bind(1, ToJson(response)).Bind(2, Now()).Bind(3, *session_id);
-      A3D_RETURN_IF_ERROR(update.Run());
-    }
     fs::remove_all(session_dir, error);  // the blobs hold everything now
     return response;
   }
@@ -238,6 +232,27 @@ absl::StatusOr<pb::CaptureResponse> ServiceImpl::HandleCapture(const Principal& 
   }
   response.set_committed_seq(request.seq());
   return response;
+}
+
+absl::Status ServiceImpl::MarkCaptureFinished(const FinishingCapture& capture, const pb::JobSubject& subject,
+                                              int64_t ingest_job_id) {
+  pb::CaptureResponse response;
+  response.set_session_id(capture.session_id);
+  response.set_committed_seq(capture.committed_seq);
+  response.set_finished(true);
+  if (subject.has_scan_id()) *response.mutable_scan_id() = subject.scan_id();
+  if (subject.has_recording_id()) *response.mutable_recording_id() = subject.recording_id();
+  response.mutable_ingest_job_id()->set_value(ingest_job_id);
+  A3D_ASSIGN_OR_RETURN(Statement update,
+                       db_->Prepare("UPDATE capture_sessions SET finished = 1, response_json = ?, updated_unix_ns = ? "
+                                    "WHERE id = ? AND finished = 0"));
+  update.Bind(1, ToJson(response)).Bind(2, Now()).Bind(3, capture.session_id);
+  A3D_RETURN_IF_ERROR(update.Run());
+  if (db_->Changes() != 1) {
+    // Another stream of the same session finished it first: roll this registration back.
+    return absl::AbortedError(absl::StrCat("capture session ", capture.session_id, " was finished by another stream"));
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace a3d::server

@@ -107,12 +107,23 @@ class ServiceImpl final : public Service {
                                          const std::string& media_type);
   absl::StatusOr<pb::BlobRef> StoreFolderAsTree(const std::filesystem::path& dir, int64_t study_id);
   absl::StatusOr<pb::Upload> LoadUpload(std::string_view upload_id);
+  // A capture session whose finish registers a scan or recording: marked finished, with
+  // the response the agent gets, in the same transaction as the registration, so a crash
+  // leaves either both or neither (the agent's repeated finish then registers it once).
+  struct FinishingCapture {
+    std::string session_id;
+    int64_t committed_seq = 0;
+  };
+  absl::StatusOr<pb::Scan> RegisterScan(const Principal&, const pb::CreateScanRequest&, const FinishingCapture* capture);
+  absl::StatusOr<pb::Recording> RegisterRecording(const Principal&, const pb::CreateRecordingRequest&,
+                                                  const FinishingCapture* capture);
+  absl::Status MarkCaptureFinished(const FinishingCapture& capture, const pb::JobSubject& subject, int64_t ingest_job_id);
   // The first column of every row of `sql`, whose one parameter is `parameter` (mu_ held).
   absl::StatusOr<std::vector<int64_t>> QueryIds(std::string_view sql, int64_t parameter);
   // Queues the ingest job of a new scan or recording row and links it (mu_ held, in the
   // transaction that inserted the row).
-  absl::Status QueueIngestJob(int64_t study_id, const pb::JobSubject& subject, const std::string& tree_sha256,
-                              std::string_view table, int64_t row_id);
+  absl::StatusOr<int64_t> QueueIngestJob(int64_t study_id, const pb::JobSubject& subject,
+                                         const std::string& tree_sha256, std::string_view table, int64_t row_id);
 
   // Jobs (mu_ held).
   absl::StatusOr<pb::Job> InsertJob(int64_t study_id, const std::string& type, const pb::JobSubject& subject,

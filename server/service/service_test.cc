@@ -7,6 +7,9 @@
 #include <filesystem>
 #include <thread>
 
+#include <opencv2/imgcodecs.hpp>
+
+#include "core/scan/camera_json.h"
 #include "core/util/sha256.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -571,6 +574,73 @@ TEST_F(ServiceTest, CaptureSessionKeepsOrderAcrossReconnectsAndRestarts) {
   ASSERT_TRUE(foreign.ok());
   open.mutable_open()->clear_session_id();
   EXPECT_EQ((*foreign)->Handle(open).status().code(), absl::StatusCode::kPermissionDenied);
+}
+
+// A valid two-frame scan streamed as capture messages; finishing twice (an agent that lost
+// the first answer) registers it once and answers both times with the same ids.
+TEST_F(ServiceTest, CaptureFinishRegistersTheScanOnceEvenWhenRepeated) {
+  const int64_t study = MakeStudy("shop");
+  auto session = service_->StartCapture(admin_);
+  ASSERT_TRUE(session.ok());
+  pb::CaptureRequest open;
+  open.mutable_open()->mutable_study_id()->set_value(study);
+  open.mutable_open()->set_kind(pb::CAPTURE_KIND_SCAN);
+  auto opened = (*session)->Handle(open);
+  ASSERT_TRUE(opened.ok()) << opened.status();
+  ScanCameraConfig camera;
+  camera.camera = KinectDefaultCamera();
+  camera.depth_scale = 5000;
+  pb::CaptureRequest file;
+  file.set_seq(1);
+  file.mutable_file()->set_path("camera.json");
+  file.mutable_file()->set_data(FormatCameraJson(camera));
+  ASSERT_TRUE((*session)->Handle(file).ok());
+  std::vector<uchar> colour, depth;
+  cv::imencode(".png", cv::Mat(480, 640, CV_8UC3, cv::Scalar(40, 80, 120)), colour);
+  cv::imencode(".png", cv::Mat(480, 640, CV_16UC1, cv::Scalar(5000)), depth);
+  for (int i = 0; i < 2; ++i) {
+    pb::CaptureRequest frame;
+    frame.set_seq(2 + i);
+    pb::RgbdFrame* rgbd = frame.mutable_rgbd();
+    rgbd->set_color_timestamp_ns(1'000'000'000 + i * 33'333'333);
+    rgbd->set_depth_timestamp_ns(1'000'000'000 + i * 33'333'333);
+    rgbd->set_color(std::string(colour.begin(), colour.end()));
+    rgbd->set_color_encoding("png");
+    rgbd->set_depth_png16(std::string(depth.begin(), depth.end()));
+    auto ack = (*session)->Handle(frame);
+    ASSERT_TRUE(ack.ok()) << ack.status();
+    EXPECT_EQ(ack->committed_seq(), 2 + i);
+  }
+  pb::CaptureRequest finish;
+  finish.mutable_finish()->set_last_seq(3);
+  auto first = (*session)->Handle(finish);
+  ASSERT_TRUE(first.ok()) << first.status();
+  EXPECT_TRUE(first->finished());
+  ASSERT_GT(first->scan_id().value(), 0);
+  // The agent reconnects after a lost answer and finishes again.
+  auto resumed = service_->StartCapture(admin_);
+  open.mutable_open()->set_session_id(opened->session_id());
+  ASSERT_TRUE((*resumed)->Handle(open).ok());
+  auto second = (*resumed)->Handle(finish);
+  ASSERT_TRUE(second.ok()) << second.status();
+  EXPECT_EQ(second->scan_id().value(), first->scan_id().value());
+  EXPECT_EQ(second->ingest_job_id().value(), first->ingest_job_id().value());
+  pb::ListScansRequest list;
+  list.mutable_study_id()->set_value(study);
+  auto scans = service_->ListScans(admin_, list);
+  ASSERT_TRUE(scans.ok());
+  ASSERT_EQ(scans->scans_size(), 1);
+  EXPECT_EQ(scans->scans(0).name(), "scan");
+  // The registered tree holds the assembled TUM folder.
+  pb::DownloadBlobRequest download;
+  download.set_sha256(scans->scans(0).tree().sha256());
+  auto reader = service_->OpenBlob(admin_, download);
+  ASSERT_TRUE(reader.ok());
+  auto tree_json = (*reader)->Read(1 << 20);
+  ASSERT_TRUE(tree_json.ok());
+  EXPECT_THAT(*tree_json, HasSubstr("rgb.txt"));
+  EXPECT_THAT(*tree_json, HasSubstr("depth.txt"));
+  EXPECT_THAT(*tree_json, HasSubstr("camera.json"));
 }
 
 }  // namespace

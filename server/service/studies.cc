@@ -185,15 +185,17 @@ absl::StatusOr<std::vector<int64_t>> ServiceImpl::QueryIds(std::string_view sql,
   return ids;
 }
 
-absl::Status ServiceImpl::QueueIngestJob(int64_t study_id, const pb::JobSubject& subject,
-                                         const std::string& tree_sha256, std::string_view table, int64_t row_id) {
+absl::StatusOr<int64_t> ServiceImpl::QueueIngestJob(int64_t study_id, const pb::JobSubject& subject,
+                                                    const std::string& tree_sha256, std::string_view table,
+                                                    int64_t row_id) {
   A3D_ASSIGN_OR_RETURN(pb::BlobRef tree, LoadBlob(tree_sha256));
   A3D_ASSIGN_OR_RETURN(pb::Job job, InsertJob(study_id, "ingest", subject, {{"tree", tree}}, {},
                                               options_.default_max_attempts, "{}"));
   A3D_ASSIGN_OR_RETURN(Statement link,
                        db_->Prepare(absl::StrCat("UPDATE ", ToAbsl(table), " SET ingest_job_id = ? WHERE id = ?")));
   link.Bind(1, job.id().value()).Bind(2, row_id);
-  return link.Run();
+  A3D_RETURN_IF_ERROR(link.Run());
+  return job.id().value();
 }
 
 // ---------------------------------------------------------------------------- studies
@@ -284,6 +286,11 @@ absl::StatusOr<pb::ListParticipantsResponse> ServiceImpl::ListParticipants(
 // ---------------------------------------------------------------------------- scans and recordings
 
 absl::StatusOr<pb::Scan> ServiceImpl::CreateScan(const Principal& principal, const pb::CreateScanRequest& request) {
+  return RegisterScan(principal, request, nullptr);
+}
+
+absl::StatusOr<pb::Scan> ServiceImpl::RegisterScan(const Principal& principal, const pb::CreateScanRequest& request,
+                                                   const FinishingCapture* capture) {
   const int64_t study_id = request.study_id().value();
   A3D_RETURN_IF_ERROR(Authorize(principal, Action::kWriteCaptures, study_id));
   const std::string name = request.name().empty() ? "scan" : request.name();
@@ -303,7 +310,8 @@ absl::StatusOr<pb::Scan> ServiceImpl::CreateScan(const Principal& principal, con
       scan_id = db_->LastInsertRowId();
       pb::JobSubject subject;
       subject.mutable_scan_id()->set_value(scan_id);
-      return QueueIngestJob(study_id, subject, request.tree().sha256(), "scans", scan_id);
+      A3D_ASSIGN_OR_RETURN(int64_t job_id, QueueIngestJob(study_id, subject, request.tree().sha256(), "scans", scan_id));
+      return capture == nullptr ? absl::OkStatus() : MarkCaptureFinished(*capture, subject, job_id);
     }));
     NotifyJobChange();
     return LoadScan(scan_id);
@@ -333,6 +341,12 @@ absl::StatusOr<pb::ListScansResponse> ServiceImpl::ListScans(const Principal& pr
 
 absl::StatusOr<pb::Recording> ServiceImpl::CreateRecording(const Principal& principal,
                                                            const pb::CreateRecordingRequest& request) {
+  return RegisterRecording(principal, request, nullptr);
+}
+
+absl::StatusOr<pb::Recording> ServiceImpl::RegisterRecording(const Principal& principal,
+                                                             const pb::CreateRecordingRequest& request,
+                                                             const FinishingCapture* capture) {
   const int64_t study_id = request.study_id().value();
   A3D_RETURN_IF_ERROR(Authorize(principal, Action::kWriteCaptures, study_id));
   const std::string name = request.name().empty() ? "recording" : request.name();
@@ -357,7 +371,9 @@ absl::StatusOr<pb::Recording> ServiceImpl::CreateRecording(const Principal& prin
     recording_id = db_->LastInsertRowId();
     pb::JobSubject subject;
     subject.mutable_recording_id()->set_value(recording_id);
-    return QueueIngestJob(study_id, subject, request.tree().sha256(), "recordings", recording_id);
+    A3D_ASSIGN_OR_RETURN(int64_t job_id,
+                         QueueIngestJob(study_id, subject, request.tree().sha256(), "recordings", recording_id));
+    return capture == nullptr ? absl::OkStatus() : MarkCaptureFinished(*capture, subject, job_id);
   }));
   NotifyJobChange();
   return LoadRecording(recording_id);
