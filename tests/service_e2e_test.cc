@@ -6,7 +6,8 @@
 //     and the first one's late completion is refused (nothing done twice); a real worker
 //     killed with SIGKILL mid-job: its lease expires and another worker completes the job;
 //   - the server killed (SIGKILL) mid-upload and restarted: the upload resumes, the blob
-//     verifies, and the workers carry on;
+//     verifies, and the workers carry on; killed again while a3d-capture streams: the agent
+//     resumes and the recording arrives whole, once;
 //   - wrong token: 401 / UNAUTHENTICATED; analyst of another study: 403 / PERMISSION_DENIED;
 //   - oversized, truncated and checksum-mismatched uploads are refused, leaving nothing.
 #include <signal.h>
@@ -390,6 +391,58 @@ TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
   EXPECT_EQ(put->status, 200) << put->body;
   EXPECT_EQ(nlohmann::json::parse(put->body)["state"], "UPLOAD_STATE_OPEN");
   EXPECT_EQ(http.Get(("/v1/blobs/" + Sha256Hex(small)).c_str(), auth)->status, 404);
+
+  // ------------------------------------------------------------------ the agent across a server restart
+  // The recording again, as participant P02, at the recorded pace (2 s): once the agent
+  // reports acknowledged messages, the server is killed and restarted; the agent reconnects,
+  // resumes from the server's committed_seq and finishes; the recording is whole.
+  auto agent = Subprocess::Start(
+      {"/bin/sh", "-c",
+       absl::StrCat("exec ", A3D_CAPTURE_BINARY, " --server ", cluster.grpc_address(), " --token ", capture_token,
+                    " --study ", shop, " --speed realtime recording ", (capture / "recordings" / "P01").string(),
+                    " --participant P02 2>&1")},
+      cluster.root() / "logs" / "agent.err");
+  const std::regex acked(R"(acked ([1-9]\d*))");
+  std::string agent_output;
+  bool killed = false;
+  while (auto line = agent->ReadLine(kStartTimeout)) {
+    agent_output += *line + "\n";
+    if (!killed && std::regex_search(*line, acked) && line->find("finishing") == std::string::npos) {
+      cluster.KillServer();
+      ASSERT_EQ(cluster.StartServer(ports).grpc, ports.grpc);
+      killed = true;
+    }
+  }
+  ASSERT_TRUE(killed) << "the agent never reported an acknowledged message:\n" << agent_output;
+  ASSERT_EQ(agent->Wait(), 0) << agent_output;
+  EXPECT_THAT(agent_output, HasSubstr("reconnects"));
+  EXPECT_THAT(agent_output, HasSubstr("registered recording"));
+  channel = Channel(cluster.grpc_address());
+  studies = pb::StudyService::NewStub(channel);
+  jobs = pb::JobService::NewStub(channel);
+  blobs = pb::BlobService::NewStub(channel);
+  workers_api = pb::WorkerService::NewStub(channel);
+  pb::ListRecordingsResponse after_restart;
+  absl::Status listed_status;
+  for (int attempt = 0; attempt < 5; ++attempt) {  // the old connection may answer UNAVAILABLE once
+    listed_status = Call<pb::ListRecordingsResponse>(admin, [&](auto* c) {
+      c->set_wait_for_ready(true);
+      return studies->ListRecordings(c, list_recordings, &after_restart);
+    });
+    if (!absl::IsUnavailable(listed_status)) break;
+  }
+  ASSERT_TRUE(listed_status.ok()) << listed_status;
+  ASSERT_EQ(after_restart.recordings_size(), 2) << "P02 registered exactly once";
+  const pb::Job p02_ingest = WatchUntilFinal(*jobs, admin, after_restart.recordings(1).ingest_job_id().value());
+  EXPECT_EQ(p02_ingest.state(), pb::JOB_STATE_SUCCEEDED) << p02_ingest.last_error();
+  pb::GetRecordingRequest get_p01, get_p02;
+  *get_p01.mutable_id() = after_restart.recordings(0).id();
+  *get_p02.mutable_id() = after_restart.recordings(1).id();
+  pb::Recording p01, p02;
+  ASSERT_TRUE(Call<pb::Recording>(admin, [&](auto* c) { return studies->GetRecording(c, get_p01, &p01); }).ok());
+  ASSERT_TRUE(Call<pb::Recording>(admin, [&](auto* c) { return studies->GetRecording(c, get_p02, &p02); }).ok());
+  EXPECT_EQ(p02.tree().sha256(), p01.tree().sha256()) << "no message lost or duplicated: the same folder";
+  EXPECT_EQ(p02.gaze().count(), p01.gaze().count());
 
   for (auto& worker : workers) worker->Signal(SIGTERM);
   for (auto& worker : workers) EXPECT_EQ(worker->Wait(), 0) << testing::ReadTextFile(worker->stderr_file());
