@@ -5,6 +5,8 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
+#include <nlohmann/json.hpp>
+
 #include "absl/strings/numbers.h"
 #include "core/util/logging.h"
 #include "core/util/status.h"
@@ -453,7 +455,16 @@ absl::StatusOr<pb::Job> ServiceImpl::CompleteJob(const Principal& principal, con
 
 // Results rows and the subject's state after a job succeeded (mu_ held, in a transaction).
 absl::Status ServiceImpl::OnJobSucceeded(const pb::Job& job, const pb::CompleteJobRequest& request) {
-  const std::string summary_json = request.has_result_summary() ? ToJson(request.result_summary()) : "{}";
+  std::string summary_json = request.has_result_summary() ? ToJson(request.result_summary()) : "{}";
+  // The "summary" output file holds the same summary with exact integers; the Struct in
+  // the request carries numbers as doubles, which round nanosecond timestamps past 2^53.
+  if (auto summary_blob = request.outputs().find("summary"); summary_blob != request.outputs().end()) {
+    auto text = blobs_->ReadAll(summary_blob->second.sha256());
+    if (text.ok() && nlohmann::json::accept(*text)) {
+      const nlohmann::json parsed = nlohmann::json::parse(*text);
+      if (parsed.is_object()) summary_json = parsed.dump();
+    }
+  }
   for (const auto& [name, blob] : request.outputs()) {
     A3D_ASSIGN_OR_RETURN(Statement insert,
                          db_->Prepare("INSERT INTO results (study_id, job_id, kind, subject_json, blob_sha256, summary_json, "

@@ -390,6 +390,46 @@ TEST_F(ServiceTest, ScanQueuesIngestAndSuccessMarksItReady) {
   EXPECT_EQ(service_->CompleteJob(admin_, complete).status().code(), absl::StatusCode::kFailedPrecondition);
 }
 
+// The typed timing fields come from the summary file with exact integers, not from the
+// Struct copy whose numbers are doubles (TUM epoch nanoseconds need 61 bits).
+TEST_F(ServiceTest, RecordingTimestampsFromTheIngestSummaryAreExact) {
+  const int64_t study = MakeStudy("shop");
+  pb::CreateParticipantRequest participant;
+  participant.mutable_study_id()->set_value(study);
+  participant.set_label("P01");
+  auto p01 = service_->CreateParticipant(admin_, participant);
+  ASSERT_TRUE(p01.ok());
+  pb::CreateRecordingRequest create;
+  create.mutable_study_id()->set_value(study);
+  *create.mutable_participant_id() = p01->id();
+  *create.mutable_tree() = UploadTree(study, "recording.json", "{}");
+  auto recording = service_->CreateRecording(admin_, create);
+  ASSERT_TRUE(recording.ok()) << recording.status();
+  auto lease = Lease("w");
+  ASSERT_TRUE(lease.ok() && lease->leased());
+  const std::string summary =
+      R"({"kind": "recording", "source_format": "neon", "gaze": {"count": 3, "valid": 2,)"
+      R"( "first_timestamp_ns": 1305031102175304123, "last_timestamp_ns": 1305031102185304127}})";
+  auto blob = Upload(admin_, study, summary, "application/json");
+  ASSERT_TRUE(blob.ok());
+  pb::CompleteJobRequest complete;
+  *complete.mutable_id() = lease->job().id();
+  complete.set_lease_token(lease->lease_token());
+  complete.set_succeeded(true);
+  (*complete.mutable_outputs())["summary"] = blob->blob();
+  (*complete.mutable_result_summary()->mutable_fields())["kind"].set_string_value("recording");
+  ASSERT_TRUE(service_->CompleteJob(admin_, complete).ok());
+  pb::GetRecordingRequest get;
+  *get.mutable_id() = recording->id();
+  auto ready = service_->GetRecording(admin_, get);
+  ASSERT_TRUE(ready.ok()) << ready.status();
+  EXPECT_EQ(ready->state(), pb::CAPTURE_STATE_READY);
+  EXPECT_EQ(ready->source_format(), "neon");
+  EXPECT_EQ(ready->gaze().first_timestamp_ns(), 1305031102175304123);
+  EXPECT_EQ(ready->gaze().last_timestamp_ns(), 1305031102185304127);
+  EXPECT_EQ(ready->valid_gaze_samples(), 2);
+}
+
 TEST_F(ServiceTest, ExpiredLeaseGoesToAnotherWorkerAndTheStaleWorkerCannotComplete) {
   const int64_t study = MakeStudy("shop");
   MakeScan(study);

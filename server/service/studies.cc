@@ -37,12 +37,22 @@ absl::Status RequireName(const std::string& name, std::string_view what) {
   return absl::OkStatus();
 }
 
+// Integers exactly when the JSON has them as integers (nanosecond timestamps exceed a
+// double's 53 bits), else rounded from a double.
+int64_t JsonInt64(const nlohmann::json& j, const char* key) {
+  if (!j.contains(key)) return 0;
+  const nlohmann::json& value = j[key];
+  if (value.is_number_integer()) return value.get<int64_t>();
+  if (value.is_number()) return static_cast<int64_t>(value.get<double>());
+  return 0;
+}
+
 // Fills the typed summary fields of a capture from the ingest summary (a3d inspect --json).
 void FillTimingStats(const nlohmann::json& j, pb::TimingStats* stats) {
   if (!j.is_object()) return;
   stats->set_count(j.value("count", int64_t{0}));
-  stats->set_first_timestamp_ns(static_cast<int64_t>(j.value("first_timestamp_ns", 0.0)));
-  stats->set_last_timestamp_ns(static_cast<int64_t>(j.value("last_timestamp_ns", 0.0)));
+  stats->set_first_timestamp_ns(JsonInt64(j, "first_timestamp_ns"));
+  stats->set_last_timestamp_ns(JsonInt64(j, "last_timestamp_ns"));
   stats->set_duration_s(j.value("duration_s", 0.0));
   stats->set_rate_hz(j.value("rate_hz", 0.0));
   stats->set_gaps(j.value("gaps", int64_t{0}));
