@@ -88,20 +88,24 @@ absl::Status ServiceImpl::RequireStoredTree(const pb::BlobRef& tree_ref, int64_t
   return absl::OkStatus();
 }
 
-absl::StatusOr<pb::BlobRef> ServiceImpl::StoreFile(const fs::path& file, int64_t study_id,
-                                                   const std::string& media_type) {
+absl::StatusOr<pb::BlobRef> ServiceImpl::MoveFileIntoStore(const fs::path& file, int64_t study_id,
+                                                           const std::string& media_type) {
   A3D_ASSIGN_OR_RETURN(std::string sha256, Sha256FileHex(file));
   std::error_code error;
   const int64_t size = static_cast<int64_t>(fs::file_size(file, error));
   if (error) return absl::InternalError(absl::StrCat(file.string(), ": ", error.message()));
-  const fs::path staged = blobs_->staging_dir() / absl::StrCat("store-", RandomHex(8));
-  fs::copy_file(file, staged, error);
-  if (error) return absl::InternalError(absl::StrCat("copying ", file.string(), " into the blob store: ", error.message()));
-  A3D_RETURN_IF_ERROR(blobs_->PutFile(staged, sha256));
+  // PutFile renames the file into the store (it lives under the data dir, on the store's
+  // filesystem), so the bytes are not copied.
+  A3D_RETURN_IF_ERROR(blobs_->PutFile(file, sha256));
   std::lock_guard lock(mu_);
+  return RecordBlob(sha256, size, media_type, study_id);
+}
+
+absl::StatusOr<pb::BlobRef> ServiceImpl::RecordBlob(const std::string& sha256, int64_t size_bytes,
+                                                    const std::string& media_type, int64_t study_id) {
   A3D_ASSIGN_OR_RETURN(Statement insert,
                        db_->Prepare("INSERT OR IGNORE INTO blobs (sha256, size_bytes, media_type, created_unix_ns) VALUES (?, ?, ?, ?)"));
-  insert.Bind(1, sha256).Bind(2, size).Bind(3, media_type).Bind(4, Now());
+  insert.Bind(1, sha256).Bind(2, size_bytes).Bind(3, media_type).Bind(4, Now());
   A3D_RETURN_IF_ERROR(insert.Run());
   A3D_RETURN_IF_ERROR(LinkBlobToStudy(sha256, study_id));
   return LoadBlob(sha256);
@@ -111,12 +115,7 @@ absl::StatusOr<pb::BlobRef> ServiceImpl::StoreBytes(const std::string& bytes, in
                                                     const std::string& media_type) {
   A3D_ASSIGN_OR_RETURN(std::string sha256, blobs_->PutBytes(bytes));
   std::lock_guard lock(mu_);
-  A3D_ASSIGN_OR_RETURN(Statement insert,
-                       db_->Prepare("INSERT OR IGNORE INTO blobs (sha256, size_bytes, media_type, created_unix_ns) VALUES (?, ?, ?, ?)"));
-  insert.Bind(1, sha256).Bind(2, static_cast<int64_t>(bytes.size())).Bind(3, media_type).Bind(4, Now());
-  A3D_RETURN_IF_ERROR(insert.Run());
-  A3D_RETURN_IF_ERROR(LinkBlobToStudy(sha256, study_id));
-  return LoadBlob(sha256);
+  return RecordBlob(sha256, static_cast<int64_t>(bytes.size()), media_type, study_id);
 }
 
 absl::StatusOr<pb::BlobRef> ServiceImpl::StoreFolderAsTree(const fs::path& dir, int64_t study_id) {
@@ -133,7 +132,7 @@ absl::StatusOr<pb::BlobRef> ServiceImpl::StoreFolderAsTree(const fs::path& dir, 
   for (const fs::path& relative : files) {
     pb::TreeEntry* entry = tree.add_entries();
     entry->set_path(relative.generic_string());
-    A3D_ASSIGN_OR_RETURN(*entry->mutable_blob(), StoreFile(dir / relative, study_id, rpc::MediaTypeForPath(relative)));
+    A3D_ASSIGN_OR_RETURN(*entry->mutable_blob(), MoveFileIntoStore(dir / relative, study_id, rpc::MediaTypeForPath(relative)));
   }
   return StoreBytes(rpc::TreeToJson(tree), study_id, rpc::kTreeMediaType);
 }
@@ -251,11 +250,7 @@ absl::StatusOr<pb::Upload> ServiceImpl::AppendUpload(const Principal& principal,
     return Annotate(put, absl::StrCat("upload ", chunk.upload_id(), " was discarded"));
   }
   A3D_RETURN_IF_ERROR(db_->Transaction([&]() -> absl::Status {
-    A3D_ASSIGN_OR_RETURN(Statement insert,
-                         db_->Prepare("INSERT OR IGNORE INTO blobs (sha256, size_bytes, media_type, created_unix_ns) VALUES (?, ?, ?, ?)"));
-    insert.Bind(1, upload.sha256()).Bind(2, upload.size_bytes()).Bind(3, upload.media_type()).Bind(4, Now());
-    A3D_RETURN_IF_ERROR(insert.Run());
-    A3D_RETURN_IF_ERROR(LinkBlobToStudy(upload.sha256(), upload.study_id().value()));
+    A3D_RETURN_IF_ERROR(RecordBlob(upload.sha256(), upload.size_bytes(), upload.media_type(), upload.study_id().value()).status());
     A3D_ASSIGN_OR_RETURN(Statement update, db_->Prepare("UPDATE uploads SET state = ?, updated_unix_ns = ? WHERE id = ?"));
     update.Bind(1, static_cast<int64_t>(pb::UPLOAD_STATE_COMPLETE)).Bind(2, Now()).Bind(3, chunk.upload_id());
     return update.Run();

@@ -7,7 +7,6 @@
 #include "absl/strings/str_join.h"
 #include <nlohmann/json.hpp>
 
-#include "absl/strings/numbers.h"
 #include "core/util/logging.h"
 #include "core/util/status.h"
 #include "server/service/service_impl.h"
@@ -260,13 +259,8 @@ absl::StatusOr<pb::Job> ServiceImpl::GetJob(const Principal& principal, const pb
 absl::StatusOr<pb::ListJobsResponse> ServiceImpl::ListJobs(const Principal& principal, const pb::ListJobsRequest& request) {
   const int64_t study_id = request.study_id().value();
   if (study_id > 0) A3D_RETURN_IF_ERROR(Authorize(principal, Action::kReadStudy, study_id));
-  int64_t after = 0;
-  if (!request.page().page_token().empty()) {
-    if (!absl::SimpleAtoi(request.page().page_token(), &after)) {
-      return absl::InvalidArgumentError(absl::StrCat("page_token '", request.page().page_token(), "' is not one this server issued"));
-    }
-  }
-  const int page_size = request.page().page_size() <= 0 ? 100 : std::min(request.page().page_size(), 1000);
+  A3D_ASSIGN_OR_RETURN(int64_t after, ParsePageToken(request.page().page_token()));
+  const int page_size = PageSize(request.page());
   std::lock_guard lock(mu_);
   A3D_ASSIGN_OR_RETURN(Statement query,
                        db_->Prepare("SELECT id, study_id FROM jobs WHERE id > ? AND (? = 0 OR study_id = ?) "

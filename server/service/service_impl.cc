@@ -200,17 +200,12 @@ absl::StatusOr<Principal> ServiceImpl::Authenticate(std::string_view bearer_toke
   if (query.ColumnInt64(3) != 0) {
     return absl::UnauthenticatedError(absl::StrCat("API token '", query.ColumnText(1), "' was revoked"));
   }
+  A3D_ASSIGN_OR_RETURN(pb::TokenInfo info, LoadToken(query.ColumnInt64(0)));
   Principal principal;
-  principal.token_id = query.ColumnInt64(0);
-  principal.token_name = query.ColumnText(1);
-  principal.role = static_cast<pb::Role>(query.ColumnInt64(2));
-  A3D_ASSIGN_OR_RETURN(Statement scopes, db_->Prepare("SELECT study_id FROM token_studies WHERE token_id = ? ORDER BY study_id"));
-  scopes.Bind(1, principal.token_id);
-  while (true) {
-    A3D_ASSIGN_OR_RETURN(bool row, scopes.Step());
-    if (!row) break;
-    principal.study_ids.push_back(scopes.ColumnInt64(0));
-  }
+  principal.token_id = info.id().value();
+  principal.token_name = info.name();
+  principal.role = info.role();
+  for (const pb::StudyId& study : info.study_ids()) principal.study_ids.push_back(study.value());
   return principal;
 }
 

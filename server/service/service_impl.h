@@ -98,13 +98,18 @@ class ServiceImpl final : public Service {
   // NotFound unless the blob is stored and referenced by `study_id`.
   absl::StatusOr<pb::BlobRef> RequireStudyBlob(std::string_view sha256, int64_t study_id);
   absl::Status LinkBlobToStudy(std::string_view sha256, int64_t study_id);
+  // Records a blob the store now holds and links it to the study (mu_ held).
+  absl::StatusOr<pb::BlobRef> RecordBlob(const std::string& sha256, int64_t size_bytes,
+                                         const std::string& media_type, int64_t study_id);
   // Checks that `tree` is a FileTree blob of the study whose every file is stored too.
   absl::Status RequireStoredTree(const pb::BlobRef& tree, int64_t study_id);
-  // Hashes and stores a local file as a blob of the study (mu_ NOT held).
-  absl::StatusOr<pb::BlobRef> StoreFile(const std::filesystem::path& file, int64_t study_id,
+  // Hashes a local file and moves it into the store as a blob of the study; the file is
+  // consumed (mu_ NOT held).
+  absl::StatusOr<pb::BlobRef> MoveFileIntoStore(const std::filesystem::path& file, int64_t study_id,
                                         const std::string& media_type);
   absl::StatusOr<pb::BlobRef> StoreBytes(const std::string& bytes, int64_t study_id,
                                          const std::string& media_type);
+  // Stores every file of `dir` (consuming them) and the FileTree listing them.
   absl::StatusOr<pb::BlobRef> StoreFolderAsTree(const std::filesystem::path& dir, int64_t study_id);
   absl::StatusOr<pb::Upload> LoadUpload(std::string_view upload_id);
   // A capture session whose finish registers a scan or recording: marked finished, with
@@ -161,6 +166,9 @@ class ServiceImpl final : public Service {
 std::string ToJson(const google::protobuf::Message& message);
 absl::Status FromJson(std::string_view json, google::protobuf::Message* message, std::string_view what);
 std::string RandomHex(int bytes);
+// List paging (common.proto PageRequest): the token is the last id of the previous page.
+absl::StatusOr<int64_t> ParsePageToken(const std::string& token);
+int PageSize(const pb::PageRequest& page);
 const char* RoleName(pb::Role role);
 
 }  // namespace a3d::server

@@ -10,24 +10,6 @@ namespace a3d::server {
 
 namespace {
 
-constexpr int kDefaultPageSize = 100;
-constexpr int kMaxPageSize = 1000;
-
-absl::StatusOr<int64_t> ParsePageToken(const std::string& token) {
-  if (token.empty()) return 0;
-  int64_t after = 0;
-  for (char c : token) {
-    if (c < '0' || c > '9') return absl::InvalidArgumentError(absl::StrCat("page_token '", token, "' is not one this server issued"));
-    after = after * 10 + (c - '0');
-  }
-  return after;
-}
-
-int PageSize(const pb::PageRequest& page) {
-  if (page.page_size() <= 0) return kDefaultPageSize;
-  return std::min(page.page_size(), kMaxPageSize);
-}
-
 absl::Status RequireName(const std::string& name, std::string_view what) {
   if (name.empty()) return absl::InvalidArgumentError(absl::StrCat(ToAbsl(what), " is empty"));
   if (name.size() > 200) return absl::InvalidArgumentError(absl::StrCat(ToAbsl(what), " is longer than 200 characters"));
@@ -81,6 +63,25 @@ nlohmann::json ParseSummary(const std::string& text) {
 }
 
 }  // namespace
+
+// ---------------------------------------------------------------------------- paging
+
+absl::StatusOr<int64_t> ParsePageToken(const std::string& token) {
+  if (token.empty()) return 0;
+  int64_t after = 0;
+  for (char c : token) {
+    if (c < '0' || c > '9') return absl::InvalidArgumentError(absl::StrCat("page_token '", token, "' is not one this server issued"));
+    after = after * 10 + (c - '0');
+  }
+  return after;
+}
+
+int PageSize(const pb::PageRequest& page) {
+  constexpr int kDefaultPageSize = 100;
+  constexpr int kMaxPageSize = 1000;
+  if (page.page_size() <= 0) return kDefaultPageSize;
+  return std::min(page.page_size(), kMaxPageSize);
+}
 
 // ---------------------------------------------------------------------------- loaders
 
