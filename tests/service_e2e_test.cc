@@ -109,11 +109,25 @@ std::string RandomBytes(size_t size, uint32_t seed) {
   return bytes;
 }
 
-template <typename Response>
 absl::Status Call(const std::string& token, const std::function<grpc::Status(grpc::ClientContext*)>& call) {
   grpc::ClientContext context;
   rpc::PrepareContext(&context, token, std::chrono::seconds(30));
   return rpc::FromGrpc(call(&context));
+}
+
+// The first call after a server restart: it waits for the server (wait_for_ready) and, like
+// any client, retries when it meets the connection the killed server left behind
+// (UNAVAILABLE "Socket closed").
+absl::Status CallAfterRestart(const std::string& token, const std::function<grpc::Status(grpc::ClientContext*)>& call) {
+  absl::Status status;
+  for (int attempt = 0; attempt < 5; ++attempt) {
+    status = Call(token, [&](grpc::ClientContext* c) {
+      c->set_wait_for_ready(true);
+      return call(c);
+    });
+    if (!absl::IsUnavailable(status)) break;
+  }
+  return status;
 }
 
 // Blocks on the WatchJob stream until the job reaches a final state.
@@ -157,12 +171,20 @@ TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
   auto jobs = pb::JobService::NewStub(channel);
   auto blobs = pb::BlobService::NewStub(channel);
   auto workers_api = pb::WorkerService::NewStub(channel);
+  // A fresh channel and stubs after a server restart.
+  auto reconnect = [&] {
+    channel = Channel(cluster.grpc_address());
+    studies = pb::StudyService::NewStub(channel);
+    jobs = pb::JobService::NewStub(channel);
+    blobs = pb::BlobService::NewStub(channel);
+    workers_api = pb::WorkerService::NewStub(channel);
+  };
 
   auto create_study = [&](const std::string& name) {
     pb::CreateStudyRequest request;
     request.set_name(name);
     pb::Study study;
-    EXPECT_TRUE(Call<pb::Study>(admin, [&](auto* c) { return studies->CreateStudy(c, request, &study); }).ok());
+    EXPECT_TRUE(Call(admin, [&](auto* c) { return studies->CreateStudy(c, request, &study); }).ok());
     return study.id().value();
   };
   const int64_t shop = create_study("shop");
@@ -173,7 +195,7 @@ TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
     request.set_role(role);
     for (int64_t s : scope) request.add_study_ids()->set_value(s);
     pb::CreateTokenResponse response;
-    EXPECT_TRUE(Call<pb::CreateTokenResponse>(admin, [&](auto* c) { return access->CreateToken(c, request, &response); }).ok());
+    EXPECT_TRUE(Call(admin, [&](auto* c) { return access->CreateToken(c, request, &response); }).ok());
     return response.token();
   };
   const std::string worker_token = create_token("workers", pb::ROLE_WORKER, {});
@@ -186,7 +208,7 @@ TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
   pb::ListScansRequest list_scans;
   list_scans.mutable_study_id()->set_value(shop);
   pb::ListScansResponse scans;
-  ASSERT_TRUE(Call<pb::ListScansResponse>(admin, [&](auto* c) { return studies->ListScans(c, list_scans, &scans); }).ok());
+  ASSERT_TRUE(Call(admin, [&](auto* c) { return studies->ListScans(c, list_scans, &scans); }).ok());
   ASSERT_EQ(scans.scans_size(), 1);
   const int64_t scan_job = scans.scans(0).ingest_job_id().value();
 
@@ -198,7 +220,7 @@ TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
   lease_request.add_job_types("ingest");
   lease_request.set_lease_duration_ms(1500);
   pb::LeaseJobResponse doomed;
-  ASSERT_TRUE(Call<pb::LeaseJobResponse>(worker_token, [&](auto* c) { return workers_api->LeaseJob(c, lease_request, &doomed); }).ok());
+  ASSERT_TRUE(Call(worker_token, [&](auto* c) { return workers_api->LeaseJob(c, lease_request, &doomed); }).ok());
   ASSERT_TRUE(doomed.leased());
   ASSERT_EQ(doomed.job().id().value(), scan_job);
 
@@ -219,7 +241,7 @@ TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
   create_upload.set_sha256(Sha256Hex(big));
   create_upload.set_media_type("application/octet-stream");
   pb::Upload upload;
-  ASSERT_TRUE(Call<pb::Upload>(capture_token, [&](auto* c) { return blobs->CreateUpload(c, create_upload, &upload); }).ok());
+  ASSERT_TRUE(Call(capture_token, [&](auto* c) { return blobs->CreateUpload(c, create_upload, &upload); }).ok());
   {
     grpc::ClientContext context;
     rpc::PrepareContext(&context, capture_token, std::chrono::seconds(30));
@@ -236,25 +258,12 @@ TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
   }
   cluster.KillServer();
   ASSERT_EQ(cluster.StartServer(ports).grpc, ports.grpc) << "restart on the same ports";
-  channel = Channel(cluster.grpc_address());
-  studies = pb::StudyService::NewStub(channel);
-  jobs = pb::JobService::NewStub(channel);
-  blobs = pb::BlobService::NewStub(channel);
-  workers_api = pb::WorkerService::NewStub(channel);
+  reconnect();
   pb::GetUploadRequest get_upload;
   get_upload.set_upload_id(upload.upload_id());
   pb::Upload resumed;
-  // The restarted server may still be binding; gRPC waits for it with wait_for_ready.
-  // The first call may meet the connection the killed server left behind (UNAVAILABLE
-  // "Socket closed"), as any client would after a restart; it retries like they do.
-  absl::Status resumed_status;
-  for (int attempt = 0; attempt < 5; ++attempt) {
-    resumed_status = Call<pb::Upload>(capture_token, [&](auto* c) {
-      c->set_wait_for_ready(true);
-      return blobs->GetUpload(c, get_upload, &resumed);
-    });
-    if (!absl::IsUnavailable(resumed_status)) break;
-  }
+  const absl::Status resumed_status =
+      CallAfterRestart(capture_token, [&](auto* c) { return blobs->GetUpload(c, get_upload, &resumed); });
   ASSERT_TRUE(resumed_status.ok()) << resumed_status << "\n" << testing::ReadTextFile(cluster.root() / "logs" / "server.err");
   EXPECT_EQ(resumed.committed_bytes(), 1 << 20);
   EXPECT_EQ(resumed.state(), pb::UPLOAD_STATE_OPEN);
@@ -299,7 +308,7 @@ TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
   late.set_succeeded(true);
   pb::Job ignored;
   const absl::Status late_status =
-      Call<pb::Job>(worker_token, [&](auto* c) { return workers_api->CompleteJob(c, late, &ignored); });
+      Call(worker_token, [&](auto* c) { return workers_api->CompleteJob(c, late, &ignored); });
   EXPECT_EQ(late_status.code(), absl::StatusCode::kFailedPrecondition) << late_status;
 
   // ------------------------------------------------------------------ stream the recording
@@ -309,7 +318,7 @@ TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
   pb::ListRecordingsRequest list_recordings;
   list_recordings.mutable_study_id()->set_value(shop);
   pb::ListRecordingsResponse recordings;
-  ASSERT_TRUE(Call<pb::ListRecordingsResponse>(admin, [&](auto* c) {
+  ASSERT_TRUE(Call(admin, [&](auto* c) {
                 return studies->ListRecordings(c, list_recordings, &recordings);
               }).ok());
   ASSERT_EQ(recordings.recordings_size(), 1);
@@ -344,7 +353,7 @@ TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
   ASSERT_TRUE(unauthenticated);
   EXPECT_EQ(unauthenticated->status, 401);
   pb::ListStudiesResponse ignored_list;
-  EXPECT_EQ(Call<pb::ListStudiesResponse>("a3d_not_a_token", [&](auto* c) {
+  EXPECT_EQ(Call("a3d_not_a_token", [&](auto* c) {
               return studies->ListStudies(c, pb::ListStudiesRequest(), &ignored_list);
             }).code(),
             absl::StatusCode::kUnauthenticated);
@@ -352,7 +361,7 @@ TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
                             {{"Authorization", "Bearer " + museum_analyst}});
   ASSERT_TRUE(forbidden);
   EXPECT_EQ(forbidden->status, 403) << forbidden->body;
-  EXPECT_EQ(Call<pb::ListRecordingsResponse>(museum_analyst, [&](auto* c) {
+  EXPECT_EQ(Call(museum_analyst, [&](auto* c) {
               return studies->ListRecordings(c, list_recordings, &recordings);
             }).code(),
             absl::StatusCode::kPermissionDenied);
@@ -417,20 +426,10 @@ TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
   ASSERT_EQ(agent->Wait(), 0) << agent_output;
   EXPECT_THAT(agent_output, HasSubstr("reconnects"));
   EXPECT_THAT(agent_output, HasSubstr("registered recording"));
-  channel = Channel(cluster.grpc_address());
-  studies = pb::StudyService::NewStub(channel);
-  jobs = pb::JobService::NewStub(channel);
-  blobs = pb::BlobService::NewStub(channel);
-  workers_api = pb::WorkerService::NewStub(channel);
+  reconnect();
   pb::ListRecordingsResponse after_restart;
-  absl::Status listed_status;
-  for (int attempt = 0; attempt < 5; ++attempt) {  // the old connection may answer UNAVAILABLE once
-    listed_status = Call<pb::ListRecordingsResponse>(admin, [&](auto* c) {
-      c->set_wait_for_ready(true);
-      return studies->ListRecordings(c, list_recordings, &after_restart);
-    });
-    if (!absl::IsUnavailable(listed_status)) break;
-  }
+  const absl::Status listed_status = CallAfterRestart(
+      admin, [&](auto* c) { return studies->ListRecordings(c, list_recordings, &after_restart); });
   ASSERT_TRUE(listed_status.ok()) << listed_status;
   ASSERT_EQ(after_restart.recordings_size(), 2) << "P02 registered exactly once";
   const pb::Job p02_ingest = WatchUntilFinal(*jobs, admin, after_restart.recordings(1).ingest_job_id().value());
@@ -439,8 +438,8 @@ TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
   *get_p01.mutable_id() = after_restart.recordings(0).id();
   *get_p02.mutable_id() = after_restart.recordings(1).id();
   pb::Recording p01, p02;
-  ASSERT_TRUE(Call<pb::Recording>(admin, [&](auto* c) { return studies->GetRecording(c, get_p01, &p01); }).ok());
-  ASSERT_TRUE(Call<pb::Recording>(admin, [&](auto* c) { return studies->GetRecording(c, get_p02, &p02); }).ok());
+  ASSERT_TRUE(Call(admin, [&](auto* c) { return studies->GetRecording(c, get_p01, &p01); }).ok());
+  ASSERT_TRUE(Call(admin, [&](auto* c) { return studies->GetRecording(c, get_p02, &p02); }).ok());
   EXPECT_EQ(p02.tree().sha256(), p01.tree().sha256()) << "no message lost or duplicated: the same folder";
   EXPECT_EQ(p02.gaze().count(), p01.gaze().count());
 
@@ -456,7 +455,7 @@ TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
   again.set_type("ingest");
   *again.mutable_subject()->mutable_recording_id() = recordings.recordings(0).id();
   pb::Job resubmitted;
-  ASSERT_TRUE(Call<pb::Job>(admin, [&](auto* c) { return jobs->SubmitJob(c, again, &resubmitted); }).ok());
+  ASSERT_TRUE(Call(admin, [&](auto* c) { return jobs->SubmitJob(c, again, &resubmitted); }).ok());
   auto start_worker = [&](const std::string& id) {
     return Subprocess::Start({A3D_WORKER_BINARY, "--server", cluster.grpc_address(), "--token", worker_token,
                               "--worker-id", id, "--lease-ms", "2000"},
@@ -491,7 +490,7 @@ TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
   *by_job.mutable_job_id() = resubmitted.id();
   auto analytics = pb::AnalyticsService::NewStub(channel);
   pb::ListResultsResponse results;
-  ASSERT_TRUE(Call<pb::ListResultsResponse>(admin, [&](auto* c) { return analytics->ListResults(c, by_job, &results); }).ok());
+  ASSERT_TRUE(Call(admin, [&](auto* c) { return analytics->ListResults(c, by_job, &results); }).ok());
   EXPECT_EQ(results.results_size(), 1);
   heir->Signal(SIGTERM);
   EXPECT_EQ(heir->Wait(), 0) << testing::ReadTextFile(heir->stderr_file());
