@@ -23,3 +23,10 @@ if(TARGET a3d_service AND TARGET a3d_server_api)
                         CLI11::CLI11 nlohmann_json::nlohmann_json)
   target_compile_definitions(service_bench PRIVATE A3D_BUILD_TYPE="${CMAKE_BUILD_TYPE}")
 endif()
+
+# The model builder on one scan (fps per phase, map size, ATE against the scan's trajectory):
+# build/bench/slam_bench --scan DIR [--reference TUM] [--repeats N]; JSON on stdout.
+if(TARGET a3d_slam)
+  add_executable(slam_bench slam_bench.cc)
+  target_link_libraries(slam_bench PRIVATE a3d_slam a3d_eval CLI11::CLI11 nlohmann_json::nlohmann_json)
+endif()

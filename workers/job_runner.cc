@@ -176,9 +176,14 @@ absl::StatusOr<google::protobuf::Map<std::string, pb::BlobRef>> LeasedJob::Uploa
     const auto& [name, relative] = result.outputs[i];
     if (lost_) return absl::AbortedError("lease lost");
     const double base = 1 - kUploadShare + kUploadShare * static_cast<double>(i) / result.outputs.size();
+    // A folder output (a model) goes up as a FileTree of per-file blobs.
+    const rpc::TransferOptions transfer = Transfer(base, kUploadShare / result.outputs.size(), absl::StrCat("uploading ", name));
+    std::error_code error;
     absl::StatusOr<pb::BlobRef> blob =
-        rpc::UploadFile(blobs_, job_.study_id().value(), output_dir / relative, rpc::MediaTypeForPath(relative),
-                        Transfer(base, kUploadShare / result.outputs.size(), absl::StrCat("uploading ", name)));
+        fs::is_directory(output_dir / relative, error)
+            ? rpc::UploadTree(blobs_, job_.study_id().value(), output_dir / relative, transfer)
+            : rpc::UploadFile(blobs_, job_.study_id().value(), output_dir / relative, rpc::MediaTypeForPath(relative),
+                              transfer);
     if (!blob.ok()) return Annotate(blob.status(), absl::StrCat("uploading output '", name, "'"));
     outputs[name] = *std::move(blob);
   }

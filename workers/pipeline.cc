@@ -24,6 +24,12 @@ std::vector<PipelineTask> IngestTasks(const CaptureFolder& capture, const fs::pa
   return tasks;
 }
 
+// The model of the scan, into OUT/slam (a3d-eval scores OUT/slam/trajectory.txt).
+std::vector<PipelineTask> BuildModelTasks(const CaptureFolder& capture, const fs::path& out_dir) {
+  if (capture.scan_dir.empty()) return {};
+  return {{"build-model", "scan", "scan", capture.scan_dir, out_dir / "slam"}};
+}
+
 absl::Status PrepareOutput(const fs::path& dir) {
   std::error_code error;
   if (fs::exists(dir, error) && !fs::is_empty(dir, error)) {
@@ -79,9 +85,10 @@ absl::StatusOr<CaptureFolder> ReadCaptureFolder(const fs::path& data_dir) {
 }
 
 const std::vector<PipelineStep>& PipelineSteps() {
-  // Later stages append here, e.g. {"build_model", ...} writing OUT/slam and OUT/mesh.
+  // Later stages append here, e.g. {"fuse-mesh", ...} writing OUT/mesh.
   static const std::vector<PipelineStep> steps = {
       {"ingest", IngestTasks},
+      {"build-model", BuildModelTasks},
   };
   return steps;
 }

@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "core/util/status.h"
+#include "workers/build_model_stage.h"
 #include "workers/ingest_stage.h"
 
 namespace a3d::workers {
@@ -15,6 +16,8 @@ using json = nlohmann::json;
 const std::vector<StageInfo>& Stages() {
   static const std::vector<StageInfo> stages = {
       {"ingest", "validate and index an uploaded scan or ETG recording: summary.json and thumbnails", RunIngest},
+      {"build-model", "RGB-D SLAM on a scan: keyframes, landmarks, retrieval index, trajectory, build report",
+       RunBuildModel},
   };
   return stages;
 }

@@ -49,6 +49,7 @@ std::map<std::string, Section> Sections(SimConfig* c) {
       {"scan",
        {{"speed_m_s", Set(&c->scan_path.speed_m_s)}, {"height_m", Set(&c->scan_path.height_m)},
         {"sweep_period_s", Set(&c->scan_path.sweep_period_s)}, {"passes", Set(&c->scan_path.passes)},
+        {"turn_rate_deg_s", Set(&c->scan_path.turn_rate_deg_s)},
         {"rate_hz", Set(&c->scan.rate_hz)}, {"supersampling", Set(&c->scan.supersampling)}}},
       {"hd", {{"rate_hz", Set(&c->hd.rate_hz)}, {"supersampling", Set(&c->hd.supersampling)}}},
       {"depth",

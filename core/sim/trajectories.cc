@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <random>
 
 #include "absl/strings/str_cat.h"
@@ -53,9 +54,49 @@ absl::Status ScanPathOptions::Validate() const {
   if (!(speed_m_s > 0)) return absl::InvalidArgumentError("scan 'speed_m_s' must be > 0");
   if (!(height_m > 0)) return absl::InvalidArgumentError("scan 'height_m' must be > 0");
   if (!(sweep_period_s > 0)) return absl::InvalidArgumentError("scan 'sweep_period_s' must be > 0");
+  if (!(turn_rate_deg_s > 0)) return absl::InvalidArgumentError("scan 'turn_rate_deg_s' must be > 0");
   if (passes < 1) return absl::InvalidArgumentError("scan 'passes' must be >= 1");
   return absl::OkStatus();
 }
+
+namespace {
+
+// The scanner's gaze as an offset from the eye: horizontal (xy) and height (z, world).
+struct LookOffset {
+  Eigen::Vector2d xy;
+  double z;
+};
+
+// Appends poses while the scanner walks from `from` to `to` and its look offset turns from
+// `look_from` to `look_to` (angle, length and height interpolated with a smooth step).
+// Returns the new time. Walking and turning take whichever is longer at `speed_m_s` and
+// `turn_rate_deg_s`, so the camera never turns faster than a person would.
+int64_t AppendMove(const Eigen::Vector2d& from, const Eigen::Vector2d& to, const LookOffset& look_from,
+                   const LookOffset& look_to, const ScanPathOptions& options, int64_t t,
+                   std::vector<TimedPose>* samples) {
+  const double angle_from = std::atan2(look_from.xy.y(), look_from.xy.x());
+  double turn = std::atan2(look_to.xy.y(), look_to.xy.x()) - angle_from;
+  while (turn > M_PI) turn -= 2 * M_PI;
+  while (turn < -M_PI) turn += 2 * M_PI;
+  const double seconds = std::max((to - from).norm() / options.speed_m_s,
+                                  std::abs(turn) * 180 / M_PI / options.turn_rate_deg_s);
+  const int steps = std::max(1, static_cast<int>(seconds / (kSampleStepNs * 1e-9)));
+  for (int i = 1; i <= steps; ++i) {
+    t += kSampleStepNs;
+    const double u = static_cast<double>(i) / steps, smooth = u * u * (3 - 2 * u);
+    const Eigen::Vector2d p = from + smooth * (to - from);
+    const double angle = angle_from + smooth * turn;
+    const double length = look_from.xy.norm() + smooth * (look_to.xy.norm() - look_from.xy.norm());
+    const double bob = 0.015 * std::sin(2 * M_PI * 1.8 * (t - options.start_ns) * 1e-9);
+    const Eigen::Vector3d eye(p.x(), p.y(), options.height_m + bob);
+    const Eigen::Vector3d target(p.x() + length * std::cos(angle), p.y() + length * std::sin(angle),
+                                 look_from.z + smooth * (look_to.z - look_from.z));
+    samples->push_back({t, LookAt(eye, target)});
+  }
+  return t;
+}
+
+}  // namespace
 
 absl::StatusOr<PoseTrack> MakeScanPath(const SimScene& scene, const ScanPathOptions& options) {
   A3D_RETURN_IF_ERROR(options.Validate());
@@ -63,26 +104,49 @@ absl::StatusOr<PoseTrack> MakeScanPath(const SimScene& scene, const ScanPathOpti
   std::vector<TimedPose> samples;
   int64_t t = options.start_ns;
   double sweep_phase = 0;
+  // Look at one shelf row, then the other, slightly ahead in walking direction.
+  auto sweep_look = [&](const Eigen::Vector2d& heading, const Eigen::Vector2d& left) {
+    return LookOffset{0.5 * heading + 1.0 * std::sin(sweep_phase) * left,
+                      options.height_m - 0.35 + 0.25 * std::cos(sweep_phase * 0.7)};
+  };
+  std::optional<Eigen::Vector2d> position;
+  LookOffset look{};
   for (const auto& aisle : scene.aisle_paths) {
-    const Eigen::Vector2d a = aisle.front().cast<double>(), b = aisle.back().cast<double>();
+    Eigen::Vector2d a = aisle.front().cast<double>(), b = aisle.back().cast<double>();
+    // Start each aisle at the end nearer to where the scanner stands.
+    if (position && (b - *position).norm() < (a - *position).norm()) std::swap(a, b);
     const double length = (b - a).norm();
     const Eigen::Vector2d along = (b - a) / length, left(-along.y(), along.x());
+    if (position) {
+      // Walk around the shelf ends to the next aisle, looking where the scanner goes, then
+      // turn into the aisle: no jumps, so a tracker can follow the whole scan.
+      const Eigen::Vector2d direction = (a - *position).normalized();
+      const LookOffset ahead{1.0 * direction, options.height_m - 0.35};
+      t = AppendMove(*position, *position, look, ahead, options, t, &samples);
+      t = AppendMove(*position, a, ahead, ahead, options, t, &samples);
+      t = AppendMove(a, a, ahead, sweep_look(along, left), options, t, &samples);
+    }
     for (int pass = 0; pass < options.passes; ++pass) {
       const bool forward = pass % 2 == 0;
+      const Eigen::Vector2d heading = forward ? along : -along;
+      const Eigen::Vector2d start = forward ? a : b;
+      if (position) {
+        // Turn around at the end of the aisle.
+        t = AppendMove(*position, start, look, sweep_look(heading, left), options, t, &samples);
+        t += kSampleStepNs;
+      }
       const int steps = static_cast<int>(length / options.speed_m_s / (kSampleStepNs * 1e-9));
       for (int i = 0; i <= steps; ++i, t += kSampleStepNs) {
         const double s = forward ? double(i) / steps : 1.0 - double(i) / steps;
         const Eigen::Vector2d p = a + s * (b - a);
         sweep_phase += 2 * M_PI * (kSampleStepNs * 1e-9) / options.sweep_period_s;
-        // Look at one shelf row, then the other, slightly ahead in walking direction.
-        const double side = std::sin(sweep_phase);
-        const Eigen::Vector2d heading = forward ? along : -along;
-        const Eigen::Vector2d look = p + 0.5 * heading + 1.0 * side * left;
+        look = sweep_look(heading, left);
         const double bob = 0.015 * std::sin(2 * M_PI * 1.8 * (t - options.start_ns) * 1e-9);
         const Eigen::Vector3d eye(p.x(), p.y(), options.height_m + bob);
-        const Eigen::Vector3d target(look.x(), look.y(), options.height_m - 0.35 + 0.25 * std::cos(sweep_phase * 0.7));
-        samples.push_back({t, LookAt(eye, target)});
+        samples.push_back({t, LookAt(eye, Eigen::Vector3d(p.x() + look.xy.x(), p.y() + look.xy.y(), look.z))});
+        position = p;
       }
+      t -= kSampleStepNs;  // the loop stepped past the last sample
     }
   }
   return PoseTrack(std::move(samples));

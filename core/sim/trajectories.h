@@ -35,12 +35,14 @@ struct ScanPathOptions {
   double height_m = 1.3;
   double sweep_period_s = 6.0;   // time to look from one shelf row to the other and back
   int passes = 2;                // along the aisle and back (revisits: loop closures)
+  double turn_rate_deg_s = 45;   // turning around at aisle ends and between aisles
   int64_t start_ns = 1'000'000'000;
   absl::Status Validate() const;
 };
 
 // The scanner walks every aisle centre line (there and back), sweeping between the two
-// shelf rows; sampled at 100 Hz.
+// shelf rows, turns around at the aisle ends and walks around the shelf ends to the next
+// aisle, never turning faster than `turn_rate_deg_s`; sampled at 100 Hz.
 absl::StatusOr<PoseTrack> MakeScanPath(const SimScene& scene, const ScanPathOptions& options);
 
 struct ParticipantOptions {

@@ -18,7 +18,7 @@ namespace {
 // Stages the server knows how to queue; workers advertise which of them they run. Later
 // issues append here (and register the stage in workers/).
 const std::set<std::string>& KnownJobTypes() {
-  static const std::set<std::string> types = {"ingest"};
+  static const std::set<std::string> types = {"ingest", "build-model"};
   return types;
 }
 
@@ -222,6 +222,9 @@ absl::StatusOr<pb::Job> ServiceImpl::SubmitJob(const Principal& principal, const
   }
   if (request.type() == "ingest" && subject.subject_case() == pb::JobSubject::kStudyId) {
     return absl::InvalidArgumentError("an ingest job works on a scan or a recording, not a whole study");
+  }
+  if (request.type() == "build-model" && subject.subject_case() != pb::JobSubject::kScanId) {
+    return absl::InvalidArgumentError("a build-model job works on a scan (set scanId)");
   }
   A3D_RETURN_IF_ERROR(Authorize(principal, Action::kWriteAnalysis, study_id));
   std::vector<int64_t> deps;
@@ -468,6 +471,7 @@ absl::Status ServiceImpl::OnJobSucceeded(const pb::Job& job, const pb::CompleteJ
         .Bind(7, Now());
     A3D_RETURN_IF_ERROR(insert.Run());
   }
+  if (job.type() == "build-model") return RecordModel(job, request);
   if (job.type() != "ingest") return absl::OkStatus();
   const char* table = job.subject().has_scan_id() ? "scans" : "recordings";
   const int64_t subject_id = job.subject().has_scan_id() ? job.subject().scan_id().value() : job.subject().recording_id().value();
@@ -475,6 +479,25 @@ absl::Status ServiceImpl::OnJobSucceeded(const pb::Job& job, const pb::CompleteJ
                        db_->Prepare(absl::StrCat("UPDATE ", table, " SET state = ?, invalid_reason = '', summary_json = ? WHERE id = ?")));
   update.Bind(1, static_cast<int64_t>(pb::CAPTURE_STATE_READY)).Bind(2, summary_json).Bind(3, subject_id);
   return update.Run();
+}
+
+// A finished build-model job registers the scan's model with its files ("model" folder tree,
+// "trajectory", "summary"), so `a3d model list` and later jobs (localization) find it.
+absl::Status ServiceImpl::RecordModel(const pb::Job& job, const pb::CompleteJobRequest& request) {
+  if (!job.subject().has_scan_id()) return absl::OkStatus();
+  pb::Model model;
+  *model.mutable_study_id() = job.study_id();
+  *model.mutable_scan_id() = job.subject().scan_id();
+  *model.mutable_job_id() = job.id();
+  for (const auto& [name, blob] : request.outputs()) (*model.mutable_files())[name] = blob;
+  const int64_t now = Now();
+  model.set_created_unix_ns(now);
+  A3D_ASSIGN_OR_RETURN(Statement insert,
+                       db_->Prepare("INSERT INTO models (study_id, scan_id, job_id, model_json, created_unix_ns) "
+                                    "VALUES (?, ?, ?, ?, ?)"));
+  insert.Bind(1, job.study_id().value()).Bind(2, job.subject().scan_id().value()).Bind(3, job.id().value())
+      .Bind(4, ToJson(model)).Bind(5, now);
+  return insert.Run();
 }
 
 absl::Status ServiceImpl::OnJobFailedFinally(const pb::Job& job, const std::string& error) {

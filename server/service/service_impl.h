@@ -139,6 +139,7 @@ class ServiceImpl final : public Service {
   absl::Status FailDependents(int64_t job_id, const std::string& reason);
   absl::Status ExpireLeases();
   absl::Status OnJobSucceeded(const pb::Job& job, const pb::CompleteJobRequest& request);
+  absl::Status RecordModel(const pb::Job& job, const pb::CompleteJobRequest& request);
   absl::Status OnJobFailedFinally(const pb::Job& job, const std::string& error);
   void NotifyJobChange();
   void ReaperLoop();

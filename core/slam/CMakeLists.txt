@@ -1,0 +1,23 @@
+# Model building: RGB-D SLAM with SIFT landmarks, local bundle adjustment, loop closure.
+# Ceres and OpenCV stay PRIVATE.
+a3d_module(NAME slam_optimization
+  SOURCES optimization.cc
+  PUBLIC_DEPS a3d_geometry Eigen3::Eigen
+  PRIVATE_DEPS Ceres::ceres)
+
+# The model (keyframes, landmarks, retrieval index, trajectory) and its folder format.
+a3d_module(NAME slam_model
+  SOURCES model_io.cc
+  PUBLIC_DEPS a3d_features a3d_scan nlohmann_json::nlohmann_json)
+
+a3d_test(NAME slam_optimization_test
+  SOURCES optimization_test.cc
+  DEPS a3d_slam_optimization)
+
+a3d_test(NAME slam_model_io_test
+  SOURCES model_io_test.cc
+  DEPS a3d_slam_model)
+
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/slam.cmake)
+  include(${CMAKE_CURRENT_SOURCE_DIR}/slam.cmake)
+endif()

@@ -1,0 +1,103 @@
+#pragma once
+// The model builder: feature-based RGB-D SLAM over a scan (paper section 3, "Visual Map
+// Building and Camera Pose Estimation").
+//
+//  - Tracking, every frame: the pose is predicted by a constant-velocity motion model, the
+//    landmarks tracked in the previous frame are followed by pyramidal Lucas-Kanade optical
+//    flow (seeded with their predicted projections), and the pose is refined by minimizing
+//    reprojection and depth residuals (Ceres, Huber loss; RefinePose). SIFT runs only on
+//    keyframes and when tracking is lost, which is what makes the builder faster than the
+//    sensor's frame rate.
+//  - Keyframes: when the tracked landmarks thin out, the camera has moved or turned enough,
+//    or a maximum interval has passed. A keyframe gets SIFT keypoints with depth, is matched
+//    against the local map by projection and descriptor, re-refined, and creates landmarks
+//    from its unmatched keypoints with valid depth. Landmarks seen too rarely are culled;
+//    a sliding-window bundle adjustment (BundleAdjust) refines the recent keyframes and
+//    their landmarks with older keyframes fixed.
+//  - Loop closure: a vocabulary tree is trained on the first keyframes' descriptors; every
+//    keyframe queries the bag-of-words database for old keyframes that look alike,
+//    candidates are verified geometrically (descriptor matches to the candidate's landmarks,
+//    PnP RANSAC, pose refinement, inlier count and image coverage), and an accepted loop
+//    corrects all keyframes by pose-graph optimization (OptimizePoseGraph) and their
+//    landmarks with them; the matched landmarks are fused. A global bundle adjustment ends
+//    the build.
+//  - Tracking loss: the frame is relocalized against candidate keyframes (retrieval, or the
+//    recent keyframes before the vocabulary exists). Frames that cannot be localized are
+//    left out of the trajectory and reported as gaps; when more than `max_lost_fraction` of
+//    the frames are lost the build fails naming the first gap, rather than returning a
+//    trajectory that silently drifted.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/status/statusor.h"
+#include "core/features/features.h"
+#include "core/features/vocabulary_tree.h"
+#include "core/scan/scan.h"
+#include "core/slam/model.h"
+#include "core/slam/optimization.h"
+#include "core/util/progress.h"
+
+namespace a3d::slam {
+
+struct ModelBuilderOptions {
+  // Half of OpenCV's default contrast threshold: shop walls and floors have weak texture,
+  // and more keypoints there keep tracking alive through turns.
+  features::SiftOptions sift{.contrast_threshold = 0.02};
+  // Tracking.
+  int klt_window_px = 21;
+  int klt_pyramid_levels = 3;
+  int min_tracked_inliers = 25;   // fewer: tracking is lost (depth residuals make 25 plenty)
+  PoseRefinementOptions tracking_refinement;
+  // Relocalization after a loss: stricter than tracking, because repeated packages make
+  // look-alike places; the pose may not jump further than the camera can have moved.
+  int relocalization_min_inliers = 50;
+  double relocalization_min_coverage = 0.1;  // inliers' bounding box / image area
+  double relocalization_max_jump_m = 0.5;
+  double relocalization_max_speed_m_s = 1.0;  // allowed jump grows by this per second lost
+  // Keyframe selection.
+  double keyframe_min_tracked_ratio = 0.6;  // of the inliers at the last keyframe
+  int keyframe_min_tracked = 150;
+  double keyframe_max_translation_m = 0.15;
+  double keyframe_max_rotation_deg = 10;
+  int keyframe_max_interval_frames = 20;
+  // Local map matching on keyframes.
+  int local_map_keyframes = 8;
+  double projection_search_radius_px = 10;
+  double match_ratio = 0.8;
+  int max_descriptor_distance = 300;  // L2 of 8-bit SIFT descriptors
+  // Local bundle adjustment.
+  bool local_bundle_adjustment = true;
+  int local_ba_keyframes = 8;
+  BundleAdjustmentOptions bundle_adjustment;
+  double outlier_reprojection_px = 4;
+  // Loop closure.
+  bool loop_closure = true;
+  int vocabulary_training_keyframes = 30;
+  features::VocabularyOptions loop_vocabulary{.branching = 8, .depth = 4};
+  int loop_min_keyframe_gap = 30;        // candidates at least this many keyframes older
+  int loop_candidates = 4;
+  int loop_min_inliers = 60;
+  double loop_min_coverage = 0.15;       // inliers' bounding box / image area
+  double loop_max_correction_m = 1.0;    // larger jumps are taken for look-alike places
+  double loop_max_correction_deg = 20;
+  // The stored retrieval index (for localization): trained again on all keyframes.
+  features::VocabularyOptions model_vocabulary{.branching = 10, .depth = 4};
+  // Finishing.
+  bool global_bundle_adjustment = true;
+  int global_ba_iterations = 10;
+  double max_lost_fraction = 0.2;
+  int threads = 2;
+};
+
+// Builds the model of `scan` (frames in order; the scan's own trajectory, if any, is not
+// used). FailedPrecondition naming the frame when the scan cannot be tracked (no frame with
+// enough keypoints with depth to start, or too many frames lost); Cancelled when the
+// progress's cancel check fires; NotFound/DataLoss for unreadable images.
+absl::StatusOr<Model> BuildModel(const RgbdScan& scan, const ModelBuilderOptions& options,
+                                 const Progress& progress = {});
+
+}  // namespace a3d::slam

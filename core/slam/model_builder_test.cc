@@ -1,0 +1,133 @@
+// The model builder on a small generated shop scan that walks the aisle there and back (a
+// revisit, so the loop must close), on a blank scan, and under cancellation.
+
+#include "core/slam/model_builder.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "core/eval/trajectory_metrics.h"
+#include "core/scan/scan_reader.h"
+#include "core/scan/scan_testing.h"
+#include "core/scan/tum_format.h"
+#include "core/sim/generator.h"
+#include "core/sim/sim_config.h"
+#include "core/slam/model.h"
+#include "core/util/status.h"
+#include "tests/support/test_support.h"
+
+namespace a3d::slam {
+namespace {
+
+using ::testing::HasSubstr;
+
+// One aisle of 2.5 m walked there and back at 15 Hz, at a quarter of the Kinect resolution
+// so the test renders and builds in seconds.
+absl::StatusOr<sim::SimConfig> RevisitConfig() {
+  A3D_ASSIGN_OR_RETURN(sim::SimConfig config, sim::PresetConfig("small", 7));
+  config.shop.room_length_m = 4.0;
+  config.shop.shelf_length_m = 2.5;
+  config.scan_path.passes = 2;
+  config.scan_path.speed_m_s = 0.4;
+  config.scan.rate_hz = 15;
+  config.scan.camera = Camera::Pinhole(320, 240, 262.5, 262.5, 159.5, 119.5);
+  config.hd.rate_hz = 1;
+  config.etg.participants = 0;
+  return config;
+}
+
+TEST(ModelBuilderTest, TracksARevisitingScanClosesTheLoopAndSavesTheModel) {
+  testing::TempDir temp;
+  absl::StatusOr<sim::SimConfig> config = RevisitConfig();
+  ASSERT_TRUE(config.ok()) << config.status();
+  const std::filesystem::path data = temp.path() / "sim";
+  ASSERT_TRUE(sim::GenerateCapture(*config, data, {}, {}).ok());
+  absl::StatusOr<RgbdScan> scan = ReadScan(data / "scan");
+  ASSERT_TRUE(scan.ok()) << scan.status();
+
+  ModelBuilderOptions options;
+  options.vocabulary_training_keyframes = 10;
+  options.loop_min_keyframe_gap = 10;
+  std::vector<double> fractions;
+  const Progress progress([&](double fraction, std::string_view) { fractions.push_back(fraction); }, {});
+  absl::StatusOr<Model> model = BuildModel(*scan, options, progress);
+  ASSERT_TRUE(model.ok()) << model.status();
+
+  const nlohmann::json& report = model->report;
+  EXPECT_EQ(report["frames"].get<int>(), static_cast<int>(scan->frames.size()));
+  EXPECT_EQ(report["lost_frames"].get<int>(), 0) << report.dump(2);
+  EXPECT_GE(report["loops_closed"].get<int>(), 1) << report.dump(2);
+  EXPECT_GT(model->keyframes.size(), 5u);
+  EXPECT_GT(model->landmarks.size(), 200u);
+  EXPECT_FALSE(model->vocabulary.empty());
+  EXPECT_EQ(model->database.size(), static_cast<int>(model->keyframes.size()));
+  ASSERT_FALSE(fractions.empty());
+  EXPECT_DOUBLE_EQ(fractions.back(), 1.0);
+
+  absl::StatusOr<std::vector<TimedPose>> truth = ReadTumTrajectory(data / "groundtruth" / "scan_trajectory.txt");
+  ASSERT_TRUE(truth.ok()) << truth.status();
+  absl::StatusOr<TrajectoryErrors> errors = ComputeTrajectoryErrors(model->trajectory, *truth, {});
+  ASSERT_TRUE(errors.ok()) << errors.status();
+  EXPECT_EQ(errors->associated_poses, static_cast<int64_t>(scan->frames.size()));
+  EXPECT_LT(errors->ate_rmse_m, 0.02) << report.dump(2);
+
+  // Every landmark is observed by keyframes that point back at it.
+  for (const Landmark& landmark : model->landmarks) {
+    ASSERT_FALSE(landmark.observations.empty());
+    for (const LandmarkObservation& o : landmark.observations) {
+      ASSERT_EQ(model->keyframes[o.keyframe].landmark_of_keypoint[o.keypoint], landmark.id);
+    }
+  }
+  const std::filesystem::path saved = temp.path() / "model";
+  ASSERT_TRUE(WriteModel(*model, saved).ok());
+  absl::StatusOr<Model> read = ReadModel(saved);
+  ASSERT_TRUE(read.ok()) << read.status();
+  EXPECT_EQ(read->landmarks.size(), model->landmarks.size());
+  EXPECT_EQ(read->trajectory.size(), model->trajectory.size());
+}
+
+// A scan of blank images with no depth: nothing to start from, and the error says so.
+TEST(ModelBuilderTest, BlankScanFailsWithAReason) {
+  testing::TempDir temp;
+  RgbdScan scan;
+  scan.root = temp.path();
+  scan.camera = Camera::Pinhole(160, 120, 130, 130, 79.5, 59.5);
+  scan.depth_scale = 5000;
+  for (int i = 0; i < 5; ++i) {
+    const std::string rgb = "rgb_" + std::to_string(i) + ".png", depth = "depth_" + std::to_string(i) + ".png";
+    testing::WriteGrey8Png(temp.path() / rgb, 160, 120);
+    testing::WriteDepthPng(temp.path() / depth, 160, 120, 0);
+    scan.frames.push_back({1'000'000'000LL + i * 33'000'000LL, i, i, rgb, depth, 0});
+  }
+  absl::StatusOr<Model> model = BuildModel(scan, {}, {});
+  ASSERT_FALSE(model.ok());
+  EXPECT_EQ(model.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(std::string(model.status().message()), HasSubstr("enough SIFT keypoints with valid depth"));
+}
+
+TEST(ModelBuilderTest, MissingImageIsNamed) {
+  testing::TempDir temp;
+  RgbdScan scan;
+  scan.root = temp.path();
+  scan.camera = Camera::Pinhole(160, 120, 130, 130, 79.5, 59.5);
+  scan.frames.push_back({1'000'000'000LL, 0, 0, "rgb/missing.png", "depth/missing.png", 0});
+  absl::StatusOr<Model> model = BuildModel(scan, {}, {});
+  ASSERT_FALSE(model.ok());
+  EXPECT_THAT(std::string(model.status().message()), HasSubstr("missing.png"));
+}
+
+TEST(ModelBuilderTest, CancelledBuildStops) {
+  testing::TempDir temp;
+  RgbdScan scan;
+  scan.root = temp.path();
+  scan.camera = Camera::Pinhole(160, 120, 130, 130, 79.5, 59.5);
+  testing::WriteGrey8Png(temp.path() / "rgb.png", 160, 120);
+  testing::WriteDepthPng(temp.path() / "depth.png", 160, 120, 5000);
+  scan.frames.push_back({1'000'000'000LL, 0, 0, "rgb.png", "depth.png", 0});
+  const Progress cancelled({}, [] { return true; });
+  absl::StatusOr<Model> model = BuildModel(scan, {}, cancelled);
+  EXPECT_EQ(model.status().code(), absl::StatusCode::kCancelled);
+}
+
+}  // namespace
+}  // namespace a3d::slam
