@@ -6,6 +6,7 @@
 //
 //   build/bench/slam_bench --scan DIR [--reference TUM_FILE] [--repeats 1] [--no-loop-closure]
 //                          [--no-global-ba] [--threads 2] [--out MODEL_DIR]
+//                          [--relocalization-min-inliers N]
 //
 // A plain harness rather than Google Benchmark: one build is a long stateful run.
 
@@ -69,7 +70,7 @@ int main(int argc, char** argv) {
   a3d::InitLoggingFromEnvironment();
   CLI::App app{"slam_bench: model builder speed and accuracy on one scan"};
   std::string scan_dir, reference, out_dir;
-  int repeats = 1, threads = 2;
+  int repeats = 1, threads = 2, relocalization_min_inliers = -1;
   bool no_loop_closure = false, no_global_ba = false;
   app.add_option("--scan", scan_dir, "Scan folder (TUM layout or image folders)")->required();
   app.add_option("--reference", reference, "TUM trajectory to score against (default: the scan's own trajectory)");
@@ -78,6 +79,8 @@ int main(int argc, char** argv) {
   app.add_flag("--no-loop-closure", no_loop_closure, "Switch loop closure off");
   app.add_flag("--no-global-ba", no_global_ba, "Skip the final global bundle adjustment");
   app.add_option("--out", out_dir, "Write the (last) model here");
+  app.add_option("--relocalization-min-inliers", relocalization_min_inliers,
+                 "Inliers a relocalization needs (default: the builder's)");
   CLI11_PARSE(app, argc, argv);
 
   absl::StatusOr<a3d::RgbdScan> scan = a3d::ReadScan(scan_dir);
@@ -100,6 +103,7 @@ int main(int argc, char** argv) {
   options.loop_closure = !no_loop_closure;
   options.global_bundle_adjustment = !no_global_ba;
   options.threads = threads;
+  if (relocalization_min_inliers > 0) options.relocalization_min_inliers = relocalization_min_inliers;
 
   std::vector<double> fps;
   std::map<std::string, std::vector<double>> phase_ms_per_frame;

@@ -59,6 +59,12 @@ echo "== every job (a3d job watch)"
 for job in $("$A3D" job list --study "$STUDY" --json | json_field '" ".join(j["id"]["value"] for j in d.get("jobs", []))'); do
   "$A3D" job watch "$job"
 done
+echo "== the scan's model: a3d job submit build-model (RGB-D SLAM on the worker)"
+SCAN_ID="$("$A3D" scan list --study "$STUDY" --json | json_field 'd["scans"][0]["id"]["value"]')"
+MODEL_JOB="$("$A3D" job submit build-model --scan "$SCAN_ID" --json | json_field 'd["id"]["value"]')"
+"$A3D" job watch "$MODEL_JOB"
+"$A3D" model list --study "$STUDY"
+"$A3D" job show "$MODEL_JOB"
 echo "== what came out"
 "$A3D" scan list --study "$STUDY"
 "$A3D" recording list --study "$STUDY"

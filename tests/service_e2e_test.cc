@@ -10,7 +10,13 @@
 //     resumes and the recording arrives whole, once;
 //   - wrong token: 401 / UNAUTHENTICATED; analyst of another study: 403 / PERMISSION_DENIED;
 //   - oversized, truncated and checksum-mismatched uploads are refused, leaving nothing.
+// A second test uploads a scan with `a3d upload scan`, runs build-model on a worker after
+// its ingest job, and checks the registered model and its trajectory against the truth.
 #include <signal.h>
+
+// Eigen first: a header below (resolv.h via gRPC) defines a macro that breaks Eigen.
+#include "core/eval/trajectory_metrics.h"
+#include "core/scan/tum_format.h"
 
 #include <fstream>
 #include <random>
@@ -55,10 +61,10 @@ class Cluster {
   explicit Cluster(const fs::path& root) : root_(root) { fs::create_directories(root_ / "logs"); }
 
   // Starts a3d-server on `ports` (0: pick) and returns the ports it listens on.
-  Ports StartServer(Ports ports = {}) {
+  Ports StartServer(Ports ports = {}, int64_t max_upload_bytes = 8 << 20) {
     server_ = Subprocess::Start({A3D_SERVER_BINARY, "--data-dir", (root_ / "server").string(), "--grpc-port",
                                  std::to_string(ports.grpc), "--http-port", std::to_string(ports.http),
-                                 "--max-upload-bytes", std::to_string(8 << 20)},
+                                 "--max-upload-bytes", std::to_string(max_upload_bytes)},
                                 root_ / "logs" / "server.err");
     // The one stdout line: "a3d-server: listening grpc=127.0.0.1:P http=127.0.0.1:Q".
     const std::regex listening(R"(listening grpc=[^:]+:(\d+) http=[^:]+:(\d+))");
@@ -494,6 +500,88 @@ TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
   EXPECT_EQ(results.results_size(), 1);
   heir->Signal(SIGTERM);
   EXPECT_EQ(heir->Wait(), 0) << testing::ReadTextFile(heir->stderr_file());
+}
+
+// The aisle walked there and back (the loop must close) at 15 Hz, half the sensor's rate, so
+// the turns at the aisle ends are slowed to keep the motion per frame of a 30 Hz scan: small
+// enough to build in well under a minute on the worker.
+constexpr char kRevisitSimConfig[] = R"({
+  "shop": {"room_length_m": 5.0, "shelf_length_m": 2.5},
+  "scan": {"passes": 2, "speed_m_s": 0.4, "rate_hz": 15, "turn_rate_deg_s": 30},
+  "hd": {"rate_hz": 1},
+  "etg": {"participants": 0}
+})";
+
+TEST(ServiceEndToEnd, BuildModelOnAnUploadedScan) {
+  testing::TempDir dir;
+  testing::WriteTextFile(dir / "revisit.json", kRevisitSimConfig);
+  const fs::path capture = dir / "capture";
+  const auto sim = testing::RunCommand(absl::StrCat(A3D_SIM_BINARY, " --seed 5 --config ", (dir / "revisit.json").string(),
+                                                    " --out ", capture.string()));
+  ASSERT_EQ(sim.exit_code, 0) << sim.err;
+
+  Cluster cluster(dir / "cluster");
+  ASSERT_GT(cluster.StartServer({}, int64_t{256} << 20).grpc, 0);  // keyframes.bin is ~16 MB
+  const std::string admin = cluster.AdminToken();
+  auto channel = Channel(cluster.grpc_address());
+  auto studies = pb::StudyService::NewStub(channel);
+  auto jobs = pb::JobService::NewStub(channel);
+  auto blobs = pb::BlobService::NewStub(channel);
+  pb::CreateStudyRequest create_study;
+  create_study.set_name("shop");
+  pb::Study study;
+  ASSERT_TRUE(Call(admin, [&](auto* c) { return studies->CreateStudy(c, create_study, &study); }).ok());
+
+  // Uploaded with the CLI, as a lab would.
+  const auto upload = testing::RunCommand(absl::StrCat("A3D_SERVER=", cluster.grpc_address(), " A3D_TOKEN=", admin, " ",
+                                                       A3D_BINARY, " --json upload scan --study ", study.id().value(), " ",
+                                                       (capture / "scan").string()));
+  ASSERT_EQ(upload.exit_code, 0) << upload.out << upload.err;
+  const nlohmann::json uploaded = nlohmann::json::parse(upload.out);
+  const int64_t scan_id = std::stoll(uploaded["id"]["value"].get<std::string>());
+  const int64_t ingest_job = std::stoll(uploaded["ingestJobId"]["value"].get<std::string>());
+
+  auto worker = Subprocess::Start({A3D_WORKER_BINARY, "--server", cluster.grpc_address(), "--token", admin,
+                                   "--worker-id", "w1"},
+                                  cluster.root() / "logs" / "worker.err", cluster.root() / "logs" / "worker.out");
+  pb::SubmitJobRequest submit;
+  submit.set_type("build-model");
+  submit.mutable_subject()->mutable_scan_id()->set_value(scan_id);
+  submit.add_depends_on()->set_value(ingest_job);
+  pb::Job model_job;
+  ASSERT_TRUE(Call(admin, [&](auto* c) { return jobs->SubmitJob(c, submit, &model_job); }).ok());
+  const pb::Job done = WatchUntilFinal(*jobs, admin, model_job.id().value());
+  ASSERT_EQ(done.state(), pb::JOB_STATE_SUCCEEDED)
+      << done.last_error() << "\n" << testing::ReadTextFile(cluster.root() / "logs" / "worker.err");
+
+  pb::ListModelsRequest list_models;
+  *list_models.mutable_study_id() = study.id();
+  pb::ListModelsResponse models;
+  ASSERT_TRUE(Call(admin, [&](auto* c) { return studies->ListModels(c, list_models, &models); }).ok());
+  ASSERT_EQ(models.models_size(), 1);
+  const pb::Model& model = models.models(0);
+  EXPECT_EQ(model.scan_id().value(), scan_id);
+  EXPECT_EQ(model.job_id().value(), model_job.id().value());
+  for (const char* file : {"model", "trajectory", "summary"}) EXPECT_TRUE(model.files().count(file)) << file;
+
+  // The trajectory the worker uploaded, against the generator's truth.
+  rpc::TransferOptions transfer;
+  transfer.token = admin;
+  absl::StatusOr<std::string> trajectory_text = rpc::DownloadBlobBytes(*blobs, model.files().at("trajectory"), transfer);
+  ASSERT_TRUE(trajectory_text.ok()) << trajectory_text.status();
+  absl::StatusOr<std::vector<TimedPose>> trajectory = ParseTumTrajectory(*trajectory_text, "trajectory");
+  ASSERT_TRUE(trajectory.ok()) << trajectory.status();
+  absl::StatusOr<std::vector<TimedPose>> truth = ReadTumTrajectory(capture / "groundtruth" / "scan_trajectory.txt");
+  ASSERT_TRUE(truth.ok()) << truth.status();
+  absl::StatusOr<TrajectoryErrors> errors = ComputeTrajectoryErrors(*trajectory, *truth, {});
+  ASSERT_TRUE(errors.ok()) << errors.status();
+  EXPECT_EQ(errors->associated_poses, static_cast<int64_t>(truth->size()));
+  EXPECT_LT(errors->ate_rmse_m, 0.02);
+  // The job's summary is the build report.
+  const auto& summary = done.result_summary().fields();
+  ASSERT_TRUE(summary.count("keyframes"));
+  EXPECT_GT(summary.at("keyframes").number_value(), 5);
+  EXPECT_GE(summary.at("loops_closed").number_value(), 1);
 }
 
 }  // namespace

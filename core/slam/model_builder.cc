@@ -14,6 +14,7 @@
 #include <opencv2/video/tracking.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "core/slam/depth_odometry.h"
 #include "core/slam/frame_source.h"
 #include "core/util/logging.h"
 #include "core/util/status.h"
@@ -142,6 +143,14 @@ std::optional<Rigid3d> PnpRansac(const std::vector<Eigen::Vector3d>& points_worl
   return camera_from_world.Inverse();
 }
 
+// The descriptors of a keyframe's keypoints that carry a live landmark, with the landmark
+// of each row: what relocalization and loop verification match against (half the rows of
+// the whole keyframe, and only the ones that can give 2D-3D matches).
+struct MapDescriptors {
+  features::Descriptors descriptors;
+  std::vector<int> landmarks;
+};
+
 class Builder {
  public:
   Builder(const RgbdScan& scan, const ModelBuilderOptions& options, const Progress& progress)
@@ -181,6 +190,9 @@ class Builder {
                          const std::vector<std::pair<int, int>>& keypoint_landmark_matches);
   void FuseLandmark(int keep, int remove);
 
+  MapDescriptors LandmarkDescriptors(const Keyframe& keyframe) const;
+  std::unordered_set<int> ConnectedKeyframes(int keyframe_id) const;
+
   // Finishing.
   absl::Status Finish(Clock::time_point start, Model* out);
   void TrainModelVocabulary();
@@ -202,6 +214,8 @@ class Builder {
   std::vector<LoopConstraint> loops_;
   std::vector<Gap> gaps_;
   int relocalizations_ = 0;
+  int depth_tracked_frames_ = 0;
+  features::DepthImage previous_depth_;  // of the last tracked frame, for depth odometry
   bool vocabulary_ready_ = false;
   PhaseTimes times_;
 
@@ -323,8 +337,9 @@ std::optional<Rigid3d> Builder::TrackByFlow(const DecodedFrame& frame, const Rig
     if (estimated) refined = RefinePose(points_world, observations, *estimated, refinement);
   }
   if (!refined.ok() || refined->num_inliers < options_.min_tracked_inliers) {
-    A3D_LOG_DEBUG("model builder: frame {}: {} of {} followed landmarks fit the pose", frame.frame_index,
-                  refined.ok() ? refined->num_inliers : 0, followed.size());
+    A3D_LOG_DEBUG("model builder: frame {}: {} of {} followed landmarks fit the pose{}", frame.frame_index,
+                  refined.ok() ? refined->num_inliers : 0, followed.size(),
+                  refined.ok() ? "" : absl::StrCat(" (", refined.status().message(), ")"));
     return std::nullopt;
   }
   for (size_t i = 0; i < followed.size(); ++i) {
@@ -376,17 +391,21 @@ std::optional<Rigid3d> Builder::Relocalize(const DecodedFrame& frame, const feat
     std::vector<Eigen::Vector3d> points_world;
     std::vector<PointObservation> observations;
     std::vector<int> matched_keypoints;
+    const MapDescriptors train = LandmarkDescriptors(keyframe);
     for (const features::DescriptorMatch& match :
-         features::MatchDescriptors(features.descriptors, keyframe.descriptors, options_.match_ratio)) {
-      const int landmark = keyframe.landmark_of_keypoint[match.train];
-      if (landmark < 0 || landmark_state_[landmark].bad) continue;
+         features::MatchDescriptors(features.descriptors, train.descriptors, options_.match_ratio)) {
+      const int landmark = train.landmarks[match.train];
       points_world.push_back(model_.landmarks[landmark].position_world);
       observations.push_back(Observation(features.keypoints[match.query]));
       matched_keypoints.push_back(match.query);
     }
     const std::optional<Rigid3d> estimated =
         PnpRansac(points_world, observations, focal_px_, 3.0, options_.relocalization_min_inliers, 200);
-    if (!estimated) continue;
+    if (!estimated) {
+      A3D_LOG_DEBUG("model builder: frame {}: {} matches to keyframe {}, no PnP pose", frame.frame_index,
+                    points_world.size(), candidate);
+      continue;
+    }
     PoseRefinementOptions refinement = options_.tracking_refinement;
     refinement.residuals.focal_px = focal_px_;
     absl::StatusOr<PoseRefinementResult> refined = RefinePose(points_world, observations, *estimated, refinement);
@@ -399,7 +418,9 @@ std::optional<Rigid3d> Builder::Relocalize(const DecodedFrame& frame, const feat
     const double lost_s = 1e-9 * static_cast<double>(scan_.frames[frame.frame_index].timestamp_ns - last_tracked_timestamp_ns_);
     const double max_jump_m = options_.relocalization_max_jump_m + options_.relocalization_max_speed_m_s * lost_s;
     const double jump_m = TranslationDistance(refined->world_from_camera, last_world_from_camera_);
-    if (coverage < options_.relocalization_min_coverage || jump_m > max_jump_m) {
+    // Made-up timestamps (image folders) say nothing about how far the camera can have gone.
+    const bool jump_refused = !scan_.timestamps_synthesized && jump_m > max_jump_m;
+    if (coverage < options_.relocalization_min_coverage || jump_refused) {
       A3D_LOG_DEBUG("model builder: frame {}: relocalization against keyframe {} refused (coverage {:.2f}, jump {:.2f} m)",
                     frame.frame_index, candidate, coverage, jump_m);
       continue;
@@ -419,6 +440,7 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
   if (!initialized_) {
     if (Initialize(frame)) {
       RecordFrame(frame, model_.keyframes.back().world_from_camera);
+      previous_depth_ = frame.depth;
       std::vector<cv::Mat> pyramid;
       cv::buildOpticalFlowPyramid(WrapGray(frame.gray), pyramid, cv::Size(options_.klt_window_px, options_.klt_window_px),
                                   options_.klt_pyramid_levels);
@@ -428,8 +450,23 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
   }
   const Rigid3d predicted = last_world_from_camera_ * velocity_;
   std::optional<Rigid3d> pose = TrackByFlow(frame, predicted);
+  bool by_depth = false;
+  if (!pose && last_frame_tracked_ && !previous_depth_.depth_m.empty()) {
+    // Too little texture to follow: align the depth to the last tracked frame instead, and
+    // make this a keyframe so SIFT re-anchors it in the map where it can.
+    auto scope = times_.Measure("depth_odometry");
+    const DepthOdometryResult aligned = AlignDepth(previous_depth_, frame.depth, model_.camera, velocity_);
+    A3D_LOG_DEBUG("model builder: frame {}: depth odometry {} ({} of {} points, rms {:.4f} m)", frame.frame_index,
+                  aligned.ok ? "tracked" : "failed", aligned.inliers, aligned.points, aligned.rms_m);
+    if (aligned.ok) {
+      pose = last_world_from_camera_ * aligned.previous_from_current;
+      by_depth = true;
+      ++depth_tracked_frames_;
+    }
+  }
   if (pose) {
-    if (NeedKeyframe(frame.frame_index, *pose)) {
+    previous_depth_ = frame.depth;
+    if (by_depth || NeedKeyframe(frame.frame_index, *pose)) {
       A3D_ASSIGN_OR_RETURN(features::FrameFeatures features, Sift(frame));
       const int keyframe = CreateKeyframe(frame, std::move(features), *pose);
       pose = model_.keyframes[keyframe].world_from_camera;
@@ -451,6 +488,7 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
     return absl::OkStatus();
   }
   velocity_ = Rigid3d::Identity();
+  previous_depth_ = frame.depth;
   const int keyframe = CreateKeyframe(frame, std::move(features), *relocalized);
   RecordFrame(frame, model_.keyframes[keyframe].world_from_camera);
   return absl::OkStatus();
@@ -705,6 +743,31 @@ absl::Status Builder::RunBundleAdjustment(const std::vector<int>& variable_keyfr
 // ---------------------------------------------------------------------------------------
 // Loop closure
 
+MapDescriptors Builder::LandmarkDescriptors(const Keyframe& keyframe) const {
+  MapDescriptors out;
+  std::vector<int> rows;
+  for (int keypoint = 0; keypoint < static_cast<int>(keyframe.landmark_of_keypoint.size()); ++keypoint) {
+    const int landmark = keyframe.landmark_of_keypoint[keypoint];
+    if (landmark < 0 || landmark_state_[landmark].bad) continue;
+    rows.push_back(keypoint);
+    out.landmarks.push_back(landmark);
+  }
+  out.descriptors.resize(static_cast<Eigen::Index>(rows.size()), 128);
+  for (size_t i = 0; i < rows.size(); ++i) out.descriptors.row(static_cast<Eigen::Index>(i)) = keyframe.descriptors.row(rows[i]);
+  return out;
+}
+
+// The keyframes sharing a landmark with `keyframe_id`: already connected in the map, so a
+// loop to one of them would add nothing.
+std::unordered_set<int> Builder::ConnectedKeyframes(int keyframe_id) const {
+  std::unordered_set<int> connected;
+  for (int landmark : model_.keyframes[keyframe_id].landmark_of_keypoint) {
+    if (landmark < 0 || landmark_state_[landmark].bad) continue;
+    for (const LandmarkObservation& o : model_.landmarks[landmark].observations) connected.insert(o.keyframe);
+  }
+  return connected;
+}
+
 absl::Status Builder::UpdateRetrieval(int keyframe_id) {
   if (!vocabulary_ready_) {
     if (static_cast<int>(model_.keyframes.size()) < options_.vocabulary_training_keyframes) return absl::OkStatus();
@@ -734,7 +797,15 @@ absl::Status Builder::DetectAndCloseLoop(int keyframe_id, const features::BowVec
     auto scope = times_.Measure("loop_detection");
     const int newest_old = keyframe_id - options_.loop_min_keyframe_gap;
     if (newest_old < 0) return absl::OkStatus();
-    candidates = model_.database.Query(bow, options_.loop_candidates, [&](int id) { return id <= newest_old; });
+    // Right after a loop closed, the next keyframes see the same old place through the fused
+    // landmarks; detecting it again costs matching time and adds nothing.
+    if (!loops_.empty() && keyframe_id - loops_.back().new_keyframe < options_.loop_cooldown_keyframes) {
+      return absl::OkStatus();
+    }
+    const std::unordered_set<int> connected = ConnectedKeyframes(keyframe_id);
+    candidates = model_.database.Query(bow, options_.loop_candidates, [&](int id) {
+      return id <= newest_old && !connected.count(id);
+    });
   }
   for (const features::ImageQueryResult& candidate : candidates) {
     std::optional<std::pair<Rigid3d, std::vector<std::pair<int, int>>>> verified;
@@ -759,9 +830,9 @@ std::optional<std::pair<Rigid3d, std::vector<std::pair<int, int>>>> Builder::Ver
   std::vector<std::pair<int, int>> used;  // (keypoint of current, landmark)
   std::vector<Eigen::Vector3d> points_world;
   std::vector<PointObservation> observations;
-  for (const features::DescriptorMatch& match : features::MatchDescriptors(current.descriptors, old.descriptors, options_.match_ratio)) {
-    const int landmark = old.landmark_of_keypoint[match.train];
-    if (landmark < 0 || landmark_state_[landmark].bad) continue;
+  const MapDescriptors train = LandmarkDescriptors(old);
+  for (const features::DescriptorMatch& match : features::MatchDescriptors(current.descriptors, train.descriptors, options_.match_ratio)) {
+    const int landmark = train.landmarks[match.train];
     used.emplace_back(match.query, landmark);
     points_world.push_back(model_.landmarks[landmark].position_world);
     observations.push_back(Observation(current.keypoints[match.query]));
@@ -951,6 +1022,7 @@ nlohmann::json Builder::Report(double total_s) const {
           {"loops_closed", loops_.size()},
           {"loops", loops},
           {"relocalizations", relocalizations_},
+          {"depth_tracked_frames", depth_tracked_frames_},
           {"vocabulary_words", model_.vocabulary.empty() ? 0 : model_.vocabulary.num_words()},
           {"frames_per_second", total_s > 0 ? frames_.size() / total_s : 0.0},
           {"timings_s", timings}};

@@ -48,9 +48,9 @@ struct ModelBuilderOptions {
   // and more keypoints there keep tracking alive through turns.
   features::SiftOptions sift{.contrast_threshold = 0.02};
   // Tracking.
-  int klt_window_px = 21;
+  int klt_window_px = 15;
   int klt_pyramid_levels = 3;
-  int min_tracked_inliers = 25;   // fewer: tracking is lost (depth residuals make 25 plenty)
+  int min_tracked_inliers = 15;   // fewer: tracking is lost (with depth residuals 15 fix a pose)
   PoseRefinementOptions tracking_refinement;
   // Relocalization after a loss: stricter than tracking, because repeated packages make
   // look-alike places; the pose may not jump further than the camera can have moved.
@@ -79,7 +79,8 @@ struct ModelBuilderOptions {
   int vocabulary_training_keyframes = 30;
   features::VocabularyOptions loop_vocabulary{.branching = 8, .depth = 4};
   int loop_min_keyframe_gap = 30;        // candidates at least this many keyframes older
-  int loop_candidates = 4;
+  int loop_candidates = 3;
+  int loop_cooldown_keyframes = 5;       // no detection this soon after a closed loop
   int loop_min_inliers = 60;
   double loop_min_coverage = 0.15;       // inliers' bounding box / image area
   double loop_max_correction_m = 1.0;    // larger jumps are taken for look-alike places

@@ -74,7 +74,6 @@ bool IsTransient(const absl::Status& status) {
     case absl::StatusCode::kUnavailable:
     case absl::StatusCode::kDeadlineExceeded:
     case absl::StatusCode::kAborted:
-    case absl::StatusCode::kResourceExhausted:
     case absl::StatusCode::kUnknown:
       return true;
     default:

@@ -34,7 +34,8 @@ absl::Status FromGrpc(const grpc::Status& status);
 grpc::Status ToGrpc(const absl::Status& status);
 
 // True for failures worth retrying after a reconnect: UNAVAILABLE, DEADLINE_EXCEEDED,
-// ABORTED, RESOURCE_EXHAUSTED (server busy), and UNKNOWN from a dropped stream.
+// ABORTED, and UNKNOWN from a dropped stream. Not RESOURCE_EXHAUSTED: our server means a
+// size limit by it (--max-upload-bytes, capture message size), which a retry cannot pass.
 bool IsTransient(const absl::Status& status);
 
 // Exponential backoff for reconnect loops: 100 ms doubling to `max_delay`.
