@@ -6,7 +6,7 @@
 //
 //   build/bench/slam_bench --scan DIR [--reference TUM_FILE] [--repeats 1] [--no-loop-closure]
 //                          [--no-global-ba] [--threads 2] [--out MODEL_DIR]
-//                          [--relocalization-min-inliers N]
+//                          [--relocalization-min-inliers N] [--depth-odometry]
 //
 // A plain harness rather than Google Benchmark: one build is a long stateful run.
 
@@ -71,13 +71,14 @@ int main(int argc, char** argv) {
   CLI::App app{"slam_bench: model builder speed and accuracy on one scan"};
   std::string scan_dir, reference, out_dir;
   int repeats = 1, threads = 2, relocalization_min_inliers = -1;
-  bool no_loop_closure = false, no_global_ba = false;
+  bool no_loop_closure = false, no_global_ba = false, depth_odometry = false;
   app.add_option("--scan", scan_dir, "Scan folder (TUM layout or image folders)")->required();
   app.add_option("--reference", reference, "TUM trajectory to score against (default: the scan's own trajectory)");
   app.add_option("--repeats", repeats, "Builds to run; fps are medians")->check(CLI::Range(1, 20));
   app.add_option("--threads", threads, "Threads for bundle adjustment")->check(CLI::Range(1, 64));
   app.add_flag("--no-loop-closure", no_loop_closure, "Switch loop closure off");
   app.add_flag("--no-global-ba", no_global_ba, "Skip the final global bundle adjustment");
+  app.add_flag("--depth-odometry", depth_odometry, "Bridge texture-poor frames with depth ICP (experimental)");
   app.add_option("--out", out_dir, "Write the (last) model here");
   app.add_option("--relocalization-min-inliers", relocalization_min_inliers,
                  "Inliers a relocalization needs (default: the builder's)");
@@ -103,6 +104,7 @@ int main(int argc, char** argv) {
   options.loop_closure = !no_loop_closure;
   options.global_bundle_adjustment = !no_global_ba;
   options.threads = threads;
+  options.depth_odometry = depth_odometry;
   if (relocalization_min_inliers > 0) options.relocalization_min_inliers = relocalization_min_inliers;
 
   std::vector<double> fps;

@@ -5,6 +5,7 @@
 #include <vector>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
 namespace a3d::slam {
@@ -64,6 +65,7 @@ DepthOdometryResult AlignDepth(const features::DepthImage& previous, const featu
   Rigid3d previous_from_current = predicted_previous_from_current;
   for (int iteration = 0; iteration < options.max_iterations; ++iteration) {
     Eigen::Matrix<double, 6, 6> normal_matrix = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix3d normal_spread = Eigen::Matrix3d::Zero();
     Eigen::Matrix<double, 6, 1> rhs = Eigen::Matrix<double, 6, 1>::Zero();
     int inliers = 0;
     double squared_sum = 0;
@@ -82,6 +84,7 @@ DepthOdometryResult AlignDepth(const features::DepthImage& previous, const featu
       jacobian.head<3>() = p.cross(*n);
       jacobian.tail<3>() = *n;
       normal_matrix += jacobian * jacobian.transpose();
+      normal_spread += *n * n->transpose();
       rhs -= jacobian * residual;
       squared_sum += residual * residual;
       ++inliers;
@@ -89,6 +92,10 @@ DepthOdometryResult AlignDepth(const features::DepthImage& previous, const featu
     result.inliers = inliers;
     if (inliers < options.min_inliers) return result;
     result.rms_m = std::sqrt(squared_sum / inliers);
+    // Surfaces facing fewer than three directions (one wall, a wall and the floor) leave a
+    // translation the depth cannot see; the damping would fill it in from the prediction,
+    // which is a guess, so such a view does not count as tracked.
+    result.normal_spread = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(normal_spread / inliers).eigenvalues()(0);
     // The prior keeps directions the geometry leaves free near the prediction: a damping of
     // the update scaled to the data (trace / 6), i.e. Levenberg-Marquardt toward no change.
     const double damping = options.prior_weight * normal_matrix.trace() / 6.0;
@@ -103,7 +110,8 @@ DepthOdometryResult AlignDepth(const features::DepthImage& previous, const featu
     if (angle < 1e-5 && v.norm() < 1e-5) break;
   }
   result.previous_from_current = previous_from_current;
-  result.ok = result.inliers >= options.min_inlier_fraction * result.points;
+  result.ok = result.inliers >= options.min_inlier_fraction * result.points &&
+              result.normal_spread >= options.min_normal_spread;
   return result;
 }
 

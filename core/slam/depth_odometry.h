@@ -1,10 +1,10 @@
 #pragma once
 // Frame-to-frame depth odometry: point-to-plane ICP with projective data association
 // (Newcombe et al. 2011, KinectFusion; Low 2004 for the linearization), the model builder's
-// fallback where the image has too little texture to track (a bare wall, a shelf end at the
-// turn of an aisle) but the depth still has shape. Directions the geometry does not fix (a
-// single plane lets the camera slide along it) are held to the motion prediction by a weak
-// prior, so a degenerate view follows the motion model instead of drifting freely.
+// fallback where the image has too little texture to track (a corner, a shelf end at the
+// turn of an aisle) but the depth still has shape. A weak prior toward the prediction keeps
+// the solve stable; a view whose surfaces face fewer than three directions (a bare wall)
+// fails instead, because there the result would be the prediction, not a measurement.
 
 #include <Eigen/Core>
 
@@ -23,6 +23,9 @@ struct DepthOdometryOptions {
   double prior_weight = 1e-2;     // pull toward the prediction, relative to the data's scale
   double min_inlier_fraction = 0.4;
   int min_inliers = 500;
+  // Smallest eigenvalue of the mean n n^T over the correspondences: 0 for one plane, 0 for
+  // two, up to 1/3 for normals spread evenly over three axes.
+  double min_normal_spread = 0.03;
 };
 
 struct DepthOdometryResult {
@@ -31,6 +34,7 @@ struct DepthOdometryResult {
   int points = 0;
   int inliers = 0;
   double rms_m = 0;
+  double normal_spread = 0;
 };
 
 // Aligns `current` to `previous` (same size, registered to `camera`, a pinhole or any model

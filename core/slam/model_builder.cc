@@ -451,13 +451,14 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
   const Rigid3d predicted = last_world_from_camera_ * velocity_;
   std::optional<Rigid3d> pose = TrackByFlow(frame, predicted);
   bool by_depth = false;
-  if (!pose && last_frame_tracked_ && !previous_depth_.depth_m.empty()) {
+  if (!pose && options_.depth_odometry && last_frame_tracked_ && !previous_depth_.depth_m.empty()) {
     // Too little texture to follow: align the depth to the last tracked frame instead, and
     // make this a keyframe so SIFT re-anchors it in the map where it can.
     auto scope = times_.Measure("depth_odometry");
     const DepthOdometryResult aligned = AlignDepth(previous_depth_, frame.depth, model_.camera, velocity_);
-    A3D_LOG_DEBUG("model builder: frame {}: depth odometry {} ({} of {} points, rms {:.4f} m)", frame.frame_index,
-                  aligned.ok ? "tracked" : "failed", aligned.inliers, aligned.points, aligned.rms_m);
+    A3D_LOG_DEBUG("model builder: frame {}: depth odometry {} ({} of {} points, rms {:.4f} m, normal spread {:.3f})",
+                  frame.frame_index, aligned.ok ? "tracked" : "failed", aligned.inliers, aligned.points, aligned.rms_m,
+                  aligned.normal_spread);
     if (aligned.ok) {
       pose = last_world_from_camera_ * aligned.previous_from_current;
       by_depth = true;

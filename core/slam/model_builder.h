@@ -52,6 +52,10 @@ struct ModelBuilderOptions {
   int klt_pyramid_levels = 3;
   int min_tracked_inliers = 15;   // fewer: tracking is lost (with depth residuals 15 fix a pose)
   PoseRefinementOptions tracking_refinement;
+  // Frame-to-frame depth ICP where the flow fails (depth_odometry.h). Off by default: on a
+  // turn in front of a bare wall corner it tracked with a plausible residual but a wrong
+  // heading (docs/benchmarks.md), which relocalization then cannot undo.
+  bool depth_odometry = false;
   // Relocalization after a loss: stricter than tracking, because repeated packages make
   // look-alike places; the pose may not jump further than the camera can have moved.
   int relocalization_min_inliers = 50;
