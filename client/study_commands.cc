@@ -279,7 +279,7 @@ absl::Status ModelList(const CommandContext& ctx, int64_t study_id) {
     return absl::OkStatus();
   }
   if (response.models().empty()) {
-    ctx.Out() << fmt::format("no models in study {} yet (a build_model job makes one from a scan)\n", study_id);
+    ctx.Out() << fmt::format("no models in study {} yet (a build-model job makes one from a scan)\n", study_id);
     return absl::OkStatus();
   }
   Table table({{"ID", Table::Align::kRight}, {"SCAN", Table::Align::kRight}, {"JOB", Table::Align::kRight},

@@ -40,7 +40,7 @@ endif()
 # tiny a3d-sim capture (failover, restart mid-upload, access control, bad uploads).
 if(TARGET a3d-server AND TARGET a3d-worker AND TARGET a3d-capture AND TARGET a3d-sim)
   a3d_test(NAME service_e2e_test SOURCES service_e2e_test.cc
-           DEPS a3d_rpc a3d_server_api nlohmann_json::nlohmann_json LABELS e2e)
+           DEPS a3d_rpc a3d_server_api a3d_eval nlohmann_json::nlohmann_json LABELS e2e)
   if(A3D_BUILD_TESTS)
     target_compile_definitions(service_e2e_test PRIVATE A3D_SERVER_BINARY="$<TARGET_FILE:a3d-server>"
       A3D_WORKER_BINARY="$<TARGET_FILE:a3d-worker>" A3D_CAPTURE_BINARY="$<TARGET_FILE:a3d-capture>"

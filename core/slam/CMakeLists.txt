@@ -18,6 +18,9 @@ a3d_test(NAME slam_model_io_test
   SOURCES model_io_test.cc
   DEPS a3d_slam_model)
 
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/slam.cmake)
-  include(${CMAKE_CURRENT_SOURCE_DIR}/slam.cmake)
-endif()
+# The model builder: tracking, keyframes, local BA, loop closure, depth odometry fallback.
+a3d_module(NAME slam
+  SOURCES depth_odometry.cc frame_source.cc model_builder.cc
+  PUBLIC_DEPS a3d_slam_model a3d_slam_optimization a3d_features a3d_scan a3d_util
+  PRIVATE_DEPS opencv_core opencv_video opencv_calib3d)
+# slam_model_builder_test is defined in core/CMakeLists.txt (it needs a3d_sim and a3d_eval).
