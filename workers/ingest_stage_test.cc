@@ -11,6 +11,7 @@
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
 #include "tests/support/test_support.h"
+#include "workers/build_model_stage.h"
 #include "workers/ingest_stage.h"
 #include "workers/stage.h"
 #include "workers/thumbnails.h"
@@ -236,7 +237,7 @@ TEST(Ingest, CancelStopsTheStage) {
 }
 
 TEST(Stages, RegistryAndUnknownStage) {
-  EXPECT_THAT(StageNames(), ElementsAre("ingest"));
+  EXPECT_THAT(StageNames(), ElementsAre("ingest", "build-model"));
   testing::TempDir dir;
   fs::create_directories(dir / "in");
   StageContext context;
@@ -265,6 +266,36 @@ TEST(Ingest, RealTumListsWithoutImages) {
   ASSERT_TRUE(run.result.ok()) << run.result.status();
   EXPECT_EQ(run.result->summary["kind"], "scan");
   EXPECT_GT(run.result->summary["frames"]["associated"].get<int>(), 700);
+}
+
+}  // namespace
+}  // namespace a3d::workers
+
+namespace a3d::workers {
+namespace {
+
+TEST(BuildModelStage, ParametersAreCheckedByName) {
+  EXPECT_TRUE(ModelBuilderOptionsFromParameters(nlohmann::json::object()).ok());
+  absl::StatusOr<slam::ModelBuilderOptions> options =
+      ModelBuilderOptionsFromParameters({{"loop_closure", "false"}, {"max_features", 800}});
+  ASSERT_TRUE(options.ok()) << options.status();
+  EXPECT_FALSE(options->loop_closure);
+  EXPECT_EQ(options->sift.max_features, 800);
+  const absl::Status typo = ModelBuilderOptionsFromParameters({{"loop_closer", true}}).status();
+  EXPECT_EQ(typo.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(typo.message()), ::testing::HasSubstr("loop_closer"));
+  const absl::Status range = ModelBuilderOptionsFromParameters({{"max_features", 5}}).status();
+  EXPECT_THAT(std::string(range.message()), ::testing::HasSubstr("'max_features' must be in [100, 20000], got 5"));
+}
+
+TEST(BuildModelStage, RefusesARecording) {
+  testing::TempDir dir;
+  std::filesystem::create_directories(dir.path() / "in");
+  std::filesystem::create_directories(dir.path() / "out");
+  StageContext context{dir.path() / "in", dir.path() / "out", nlohmann::json::object(), "recording", {}};
+  const absl::Status status = RunStage("build-model", context).status();
+  EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(status.message()), ::testing::HasSubstr("build-model works on a scan, not a recording"));
 }
 
 }  // namespace

@@ -36,7 +36,11 @@ TEST(WorkerCli, RunAllRunOneAndRefusals) {
   ASSERT_EQ(all.exit_code, 0) << all.out << all.err;
   EXPECT_THAT(all.out, ::testing::ContainsRegex("ingest +scan +ok .*RGB-D frames"));
   EXPECT_THAT(all.out, ::testing::ContainsRegex("ingest +recordings/P01 +ok .*video frames decoded"));
-  EXPECT_THAT(all.out, HasSubstr("run all: 2 tasks over 1 stages, 2 succeeded, 0 failed"));
+  EXPECT_THAT(all.out, ::testing::ContainsRegex("build-model +scan +ok .*frames tracked"));
+  EXPECT_THAT(all.out, HasSubstr("run all: 3 tasks over 2 stages, 3 succeeded, 0 failed"));
+  // Where a3d-eval looks for the SLAM trajectory, and the model beside it.
+  EXPECT_TRUE(fs::exists(out / "slam" / "trajectory.txt"));
+  EXPECT_TRUE(fs::exists(out / "slam" / "model" / "model.json"));
   const json scan = ReadJson(out / "ingest/scan/summary.json");
   EXPECT_EQ(scan["kind"], "scan");
   EXPECT_EQ(scan["colour"]["files"]["present"], scan["colour"]["count"]);
@@ -78,7 +82,7 @@ TEST(WorkerCli, RunAllRunOneAndRefusals) {
                                                  testing::ShellQuote(dir / "broken-out")));
   EXPECT_EQ(broken.exit_code, 1);
   EXPECT_THAT(broken.out, ::testing::ContainsRegex("ingest +recordings/P01 +FAILED .*scene.mp4"));
-  EXPECT_THAT(broken.out, HasSubstr("1 succeeded, 1 failed"));
+  EXPECT_THAT(broken.out, HasSubstr("2 succeeded, 1 failed"));  // ingest scan, build-model
   EXPECT_TRUE(fs::exists(dir / "broken-out/ingest/scan/summary.json"));
   EXPECT_FALSE(fs::exists(dir / "broken-out/ingest/recordings/P01"));
 
