@@ -77,4 +77,7 @@ if command -v curl >/dev/null; then
 fi
 echo "== the same stages locally: a3d-worker run all"
 "$BUILD_DIR/workers/a3d-worker" run all --data "$CAPTURE" --out "$OUT/local"
+echo "== a3d-eval on what run all made (the SLAM trajectory against the truth)"
+"$BUILD_DIR/client/a3d-eval" --data "$CAPTURE" --results "$OUT/local" > "$OUT/local-eval.json"
+python3 -c "import json,sys; s=json.load(open(sys.argv[1]))['slam']; print(f\"   slam.ate_rmse_m {s['ate_rmse_m']:.4f} over {s['associated_poses']} poses (report: {sys.argv[1]})\")" "$OUT/local-eval.json"
 echo "service demo: done; server data in $OUT/server, logs in $OUT/*.log"
