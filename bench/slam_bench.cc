@@ -6,7 +6,7 @@
 //
 //   build/bench/slam_bench --scan DIR [--reference TUM_FILE] [--repeats 1] [--no-loop-closure]
 //                          [--no-global-ba] [--threads 2] [--out MODEL_DIR]
-//                          [--relocalization-min-inliers N] [--depth-odometry]
+//                          [--relocalization-min-inliers N] [--depth-odometry] [--reinitialize-after N]
 //
 // A plain harness rather than Google Benchmark: one build is a long stateful run.
 
@@ -70,7 +70,7 @@ int main(int argc, char** argv) {
   a3d::InitLoggingFromEnvironment();
   CLI::App app{"slam_bench: model builder speed and accuracy on one scan"};
   std::string scan_dir, reference, out_dir;
-  int repeats = 1, threads = 2, relocalization_min_inliers = -1;
+  int repeats = 1, threads = 2, relocalization_min_inliers = -1, reinitialize_after = 0;
   bool no_loop_closure = false, no_global_ba = false, depth_odometry = false;
   app.add_option("--scan", scan_dir, "Scan folder (TUM layout or image folders)")->required();
   app.add_option("--reference", reference, "TUM trajectory to score against (default: the scan's own trajectory)");
@@ -79,6 +79,8 @@ int main(int argc, char** argv) {
   app.add_flag("--no-loop-closure", no_loop_closure, "Switch loop closure off");
   app.add_flag("--no-global-ba", no_global_ba, "Skip the final global bundle adjustment");
   app.add_flag("--depth-odometry", depth_odometry, "Bridge texture-poor frames with depth ICP (experimental)");
+  app.add_option("--reinitialize-after", reinitialize_after,
+                 "Start a new map segment after N lost frames (experimental; 0: never)");
   app.add_option("--out", out_dir, "Write the (last) model here");
   app.add_option("--relocalization-min-inliers", relocalization_min_inliers,
                  "Inliers a relocalization needs (default: the builder's)");
@@ -105,6 +107,7 @@ int main(int argc, char** argv) {
   options.global_bundle_adjustment = !no_global_ba;
   options.threads = threads;
   options.depth_odometry = depth_odometry;
+  options.reinitialize_after_lost_frames = reinitialize_after;
   if (relocalization_min_inliers > 0) options.relocalization_min_inliers = relocalization_min_inliers;
 
   std::vector<double> fps;

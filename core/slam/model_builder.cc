@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <set>
 #include <optional>
 #include <unordered_map>
 #include <unordered_set>
@@ -168,6 +169,7 @@ class Builder {
   std::optional<Rigid3d> TrackByFlow(const DecodedFrame& frame, const Rigid3d& predicted);
   bool NeedKeyframe(int frame_index, const Rigid3d& world_from_camera) const;
   std::optional<Rigid3d> Relocalize(const DecodedFrame& frame, const features::FrameFeatures& features);
+  bool ReinitializeSegment(const DecodedFrame& frame, features::FrameFeatures* features);
   void RecordFrame(const DecodedFrame& frame, const Rigid3d& world_from_camera);
 
   // Keyframes and local mapping.
@@ -215,6 +217,7 @@ class Builder {
   std::vector<Gap> gaps_;
   int relocalizations_ = 0;
   int depth_tracked_frames_ = 0;
+  std::set<int> segment_starts_;  // keyframes that began a segment after a loss
   features::DepthImage previous_depth_;  // of the last tracked frame, for depth odometry
   bool vocabulary_ready_ = false;
   PhaseTimes times_;
@@ -226,6 +229,7 @@ class Builder {
   std::vector<TrackedPoint> tracked_;
   Rigid3d last_world_from_camera_;
   int64_t last_tracked_timestamp_ns_ = 0;
+  int last_tracked_frame_index_ = 0;
   Rigid3d velocity_;  // previous_from_current of the last two tracked frames
   int last_keyframe_ = -1;
   int last_keyframe_inliers_ = 0;
@@ -370,6 +374,7 @@ void Builder::RecordFrame(const DecodedFrame& frame, const Rigid3d& world_from_c
   if (last_frame_tracked_) velocity_ = last_world_from_camera_.Inverse() * world_from_camera;
   last_world_from_camera_ = world_from_camera;
   last_tracked_timestamp_ns_ = record.timestamp_ns;
+  last_tracked_frame_index_ = frame.frame_index;
   last_frame_tracked_ = true;
 }
 
@@ -479,6 +484,7 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
   last_frame_tracked_ = false;
   A3D_ASSIGN_OR_RETURN(features::FrameFeatures features, Sift(frame));
   std::optional<Rigid3d> relocalized = Relocalize(frame, features);
+  if (!relocalized && ReinitializeSegment(frame, &features)) return absl::OkStatus();
   if (!relocalized) {
     if (gaps_.empty() || gaps_.back().last_frame != frame.frame_index - 1) {
       gaps_.push_back({frame.frame_index, frame.frame_index});
@@ -493,6 +499,30 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
   const int keyframe = CreateKeyframe(frame, std::move(features), *relocalized);
   RecordFrame(frame, model_.keyframes[keyframe].world_from_camera);
   return absl::OkStatus();
+}
+
+// After a few frames that neither track nor relocalize (an empty shelf close up, then a part
+// of the shop not mapped yet, where relocalization has nothing to find), mapping goes on:
+// a keyframe at the pose the motion model carries on to starts a new segment with fresh
+// landmarks. Its link to the previous keyframe is a guess, so the pose graph holds it only
+// weakly and a loop closure may correct the segment by more than ordinary drift.
+bool Builder::ReinitializeSegment(const DecodedFrame& frame, features::FrameFeatures* features) {
+  const int lost_frames = frame.frame_index - last_tracked_frame_index_;
+  if (options_.reinitialize_after_lost_frames <= 0 || lost_frames < options_.reinitialize_after_lost_frames) {
+    return false;
+  }
+  const int with_depth = static_cast<int>(std::count_if(features->keypoints.begin(), features->keypoints.end(),
+                                                        [](const features::Keypoint& k) { return k.depth_m > 0; }));
+  if (with_depth < std::max(options_.min_tracked_inliers, 100)) return false;
+  Rigid3d dead_reckoned = last_world_from_camera_;
+  for (int i = 0; i < lost_frames; ++i) dead_reckoned = dead_reckoned * velocity_;
+  segment_starts_.insert(static_cast<int>(model_.keyframes.size()));
+  previous_depth_ = frame.depth;
+  const int keyframe = CreateKeyframe(frame, std::move(*features), dead_reckoned);
+  RecordFrame(frame, model_.keyframes[keyframe].world_from_camera);
+  A3D_LOG_INFO("model builder: frame {}: new map segment at keyframe {} after {} lost frames", frame.frame_index,
+               keyframe, lost_frames - 1);
+  return true;
 }
 
 // ---------------------------------------------------------------------------------------
@@ -855,8 +885,13 @@ std::optional<std::pair<Rigid3d, std::vector<std::pair<int, int>>>> Builder::Ver
   const double coverage = box.isEmpty() ? 0 : box.volume() / (model_.camera.width * model_.camera.height);
   if (coverage < options_.loop_min_coverage) return std::nullopt;
   const Rigid3d& corrected = refined->world_from_camera;
-  if (TranslationDistance(corrected, current.world_from_camera) > options_.loop_max_correction_m ||
-      RotationDistanceDeg(corrected, current.world_from_camera) > options_.loop_max_correction_deg) {
+  // Across a segment start the error is that of dead reckoning through the gap, not drift.
+  const bool across_gap = segment_starts_.upper_bound(old_kf) != segment_starts_.end() &&
+                          *segment_starts_.upper_bound(old_kf) <= new_kf;
+  const double max_m = across_gap ? options_.loop_max_correction_after_gap_m : options_.loop_max_correction_m;
+  const double max_deg = across_gap ? options_.loop_max_correction_after_gap_deg : options_.loop_max_correction_deg;
+  if (TranslationDistance(corrected, current.world_from_camera) > max_m ||
+      RotationDistanceDeg(corrected, current.world_from_camera) > max_deg) {
     A3D_LOG_INFO("model builder: loop candidate {} for keyframe {} refused: correction {:.2f} m / {:.1f} deg is no drift",
                  old_kf, new_kf, TranslationDistance(corrected, current.world_from_camera),
                  RotationDistanceDeg(corrected, current.world_from_camera));
@@ -907,7 +942,11 @@ absl::Status Builder::CloseLoop(int new_kf, int old_kf, const Rigid3d& corrected
   std::vector<PoseGraphEdge> edges;
   auto relative = [&](int i, int j) { return old_poses[i].Inverse() * old_poses[j]; };
   constexpr double kWeight = 100;  // equal for all edges: 1 cm, 0.01 rad
-  for (int k = 1; k < count; ++k) edges.push_back({k - 1, k, relative(k - 1, k), kWeight, kWeight});
+  // A segment's first keyframe hangs on its predecessor by dead reckoning only: 1 m, 1 rad.
+  for (int k = 1; k < count; ++k) {
+    const double weight = segment_starts_.count(k) ? 1.0 : kWeight;
+    edges.push_back({k - 1, k, relative(k - 1, k), weight, weight});
+  }
   for (const auto& [pair, landmarks] : shared) {
     if (landmarks >= 50 && pair.second != pair.first + 1) edges.push_back({pair.first, pair.second, relative(pair.first, pair.second), kWeight, kWeight});
   }
@@ -1024,6 +1063,7 @@ nlohmann::json Builder::Report(double total_s) const {
           {"loops", loops},
           {"relocalizations", relocalizations_},
           {"depth_tracked_frames", depth_tracked_frames_},
+          {"segments", segment_starts_.size() + 1},
           {"vocabulary_words", model_.vocabulary.empty() ? 0 : model_.vocabulary.num_words()},
           {"frames_per_second", total_s > 0 ? frames_.size() / total_s : 0.0},
           {"timings_s", timings}};

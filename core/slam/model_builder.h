@@ -22,10 +22,12 @@
 //    landmarks with them; the matched landmarks are fused. A global bundle adjustment ends
 //    the build.
 //  - Tracking loss: the frame is relocalized against candidate keyframes (retrieval, or the
-//    recent keyframes before the vocabulary exists). Frames that cannot be localized are
-//    left out of the trajectory and reported as gaps; when more than `max_lost_fraction` of
-//    the frames are lost the build fails naming the first gap, rather than returning a
-//    trajectory that silently drifted.
+//    recent keyframes before the vocabulary exists). Optionally (reinitialize_after_lost_frames)
+//    a new map segment starts at the motion model's pose when that fails for a few frames,
+//    weakly linked in the pose graph so a later loop can correct it. Frames that cannot be
+//    localized are left out of the trajectory and reported as gaps; when more than
+//    `max_lost_fraction` of the frames are lost the build fails naming the first gap,
+//    rather than returning a trajectory that silently drifted.
 
 #include <cstdint>
 #include <string>
@@ -62,6 +64,12 @@ struct ModelBuilderOptions {
   double relocalization_min_coverage = 0.1;  // inliers' bounding box / image area
   double relocalization_max_jump_m = 0.5;
   double relocalization_max_speed_m_s = 1.0;  // allowed jump grows by this per second lost
+  // After this many frames lost without relocalization, start a new map segment at the
+  // motion model's pose (0: never; wait for relocalization). Off by default: on `paper` it
+  // cut the lost frames from 9.7 % to 0.9 % but dead reckoning through the gaps put the
+  // segments metres off and the loops could not pull them back (ATE 5.8 m against 0.13 m;
+  // docs/benchmarks.md).
+  int reinitialize_after_lost_frames = 0;
   // Keyframe selection.
   double keyframe_min_tracked_ratio = 0.6;  // of the inliers at the last keyframe
   int keyframe_min_tracked = 150;
@@ -89,6 +97,8 @@ struct ModelBuilderOptions {
   double loop_min_coverage = 0.15;       // inliers' bounding box / image area
   double loop_max_correction_m = 1.0;    // larger jumps are taken for look-alike places
   double loop_max_correction_deg = 20;
+  double loop_max_correction_after_gap_m = 2.0;   // when a new segment lies inside the loop
+  double loop_max_correction_after_gap_deg = 45;
   // The stored retrieval index (for localization): trained again on all keyframes.
   features::VocabularyOptions model_vocabulary{.branching = 10, .depth = 4};
   // Finishing.
