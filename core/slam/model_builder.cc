@@ -664,10 +664,9 @@ int Builder::CreateKeyframe(const DecodedFrame& frame, features::FrameFeatures f
   CullLandmarks(id);
   absl::Status status = LocalBundleAdjustment(id);
   if (!status.ok()) A3D_LOG_WARN("model builder: local bundle adjustment at keyframe {}: {}", id, std::string(status.message()));
-  if (options_.loop_closure) {
-    status = UpdateRetrieval(id);
-    if (!status.ok()) A3D_LOG_WARN("model builder: loop closure at keyframe {}: {}", id, std::string(status.message()));
-  }
+  // The retrieval index also serves relocalization, so it is kept with loop closure off.
+  status = UpdateRetrieval(id);
+  if (!status.ok()) A3D_LOG_WARN("model builder: retrieval at keyframe {}: {}", id, std::string(status.message()));
 
   // Restart the flow tracks from the keyframe's exact keypoints.
   tracked_.clear();
@@ -817,7 +816,7 @@ absl::Status Builder::UpdateRetrieval(int keyframe_id) {
     auto scope = times_.Measure("loop_detection");
     bow = model_.vocabulary.Transform(model_.keyframes[keyframe_id].descriptors);
   }
-  A3D_RETURN_IF_ERROR(DetectAndCloseLoop(keyframe_id, bow));
+  if (options_.loop_closure) A3D_RETURN_IF_ERROR(DetectAndCloseLoop(keyframe_id, bow));
   model_.database.Add(keyframe_id, bow);
   return absl::OkStatus();
 }
