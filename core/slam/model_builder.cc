@@ -25,6 +25,9 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// Landmarks nearer than this to the camera plane are not projected (behind or too close).
+constexpr double kMinProjectionDepthM = 0.05;
+
 double SecondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
@@ -152,12 +155,22 @@ struct MapDescriptors {
   std::vector<int> landmarks;
 };
 
+// A pose found from descriptor matches to a keyframe's landmarks (MatchToKeyframe).
+struct KeyframeMatchPose {
+  Rigid3d world_from_camera;
+  int inliers = 0;
+  std::vector<std::pair<int, int>> inlier_matches;  // (query keypoint, landmark)
+  double coverage = 0;  // inliers' bounding box / image area
+};
+
 class Builder {
  public:
   Builder(const RgbdScan& scan, const ModelBuilderOptions& options, const Progress& progress)
       : scan_(scan), options_(options), progress_(progress) {
     model_.camera = scan.camera;
     focal_px_ = std::abs(scan.camera.fx);
+    refinement_ = options.tracking_refinement;
+    refinement_.residuals.focal_px = focal_px_;
   }
 
   absl::StatusOr<Model> Run();
@@ -170,6 +183,10 @@ class Builder {
   bool NeedKeyframe(int frame_index, const Rigid3d& world_from_camera) const;
   std::optional<Rigid3d> Relocalize(const DecodedFrame& frame, const features::FrameFeatures& features);
   bool ReinitializeSegment(const DecodedFrame& frame, features::FrameFeatures* features);
+  // Keeps the frame's depth for depth odometry (a 1.2 MB copy, so only when it is on).
+  void RememberDepth(const DecodedFrame& frame) {
+    if (options_.depth_odometry) previous_depth_ = frame.depth;
+  }
   void RecordFrame(const DecodedFrame& frame, const Rigid3d& world_from_camera);
 
   // Keyframes and local mapping.
@@ -193,6 +210,9 @@ class Builder {
   void FuseLandmark(int keep, int remove);
 
   MapDescriptors LandmarkDescriptors(const Keyframe& keyframe) const;
+  std::optional<KeyframeMatchPose> MatchToKeyframe(const std::vector<features::Keypoint>& keypoints,
+                                                   const features::Descriptors& descriptors, const Keyframe& keyframe,
+                                                   int min_inliers, int ransac_iterations) const;
   std::unordered_set<int> ConnectedKeyframes(int keyframe_id) const;
 
   // Finishing.
@@ -209,6 +229,7 @@ class Builder {
   const ModelBuilderOptions& options_;
   const Progress& progress_;
   double focal_px_ = 1;
+  PoseRefinementOptions refinement_;  // the options' tracking refinement, in this camera's pixels
 
   Model model_;
   std::vector<LandmarkState> landmark_state_;
@@ -249,7 +270,7 @@ Eigen::Vector2d Builder::Normalize(const Eigen::Vector2d& pixel) const {
 std::optional<Eigen::Vector2d> Builder::ProjectToPixel(const Rigid3d& camera_from_world,
                                                        const Eigen::Vector3d& p_world) const {
   const Eigen::Vector3d p_camera = camera_from_world * p_world;
-  if (p_camera.z() < 0.05) return std::nullopt;
+  if (p_camera.z() < kMinProjectionDepthM) return std::nullopt;
   std::optional<Eigen::Vector2d> pixel = model_.camera.Project(p_camera);
   if (!pixel || !model_.camera.IsInImage(*pixel)) return std::nullopt;
   return pixel;
@@ -330,15 +351,13 @@ std::optional<Rigid3d> Builder::TrackByFlow(const DecodedFrame& frame, const Rig
                   previously_tracked);
     return std::nullopt;
   }
-  PoseRefinementOptions refinement = options_.tracking_refinement;
-  refinement.residuals.focal_px = focal_px_;
-  absl::StatusOr<PoseRefinementResult> refined = RefinePose(points_world, observations, predicted, refinement);
+  absl::StatusOr<PoseRefinementResult> refined = RefinePose(points_world, observations, predicted, refinement_);
   if (!refined.ok() || refined->num_inliers < options_.min_tracked_inliers) {
     // The motion model was wrong (a sudden turn): estimate the pose afresh, then refine.
     auto scope_ransac = times_.Measure("tracking_ransac");
     const std::optional<Rigid3d> estimated =
         PnpRansac(points_world, observations, focal_px_, 3.0, options_.min_tracked_inliers, 100);
-    if (estimated) refined = RefinePose(points_world, observations, *estimated, refinement);
+    if (estimated) refined = RefinePose(points_world, observations, *estimated, refinement_);
   }
   if (!refined.ok() || refined->num_inliers < options_.min_tracked_inliers) {
     A3D_LOG_DEBUG("model builder: frame {}: {} of {} followed landmarks fit the pose{}", frame.frame_index,
@@ -392,48 +411,24 @@ std::optional<Rigid3d> Builder::Relocalize(const DecodedFrame& frame, const feat
     if (std::find(candidates.begin(), candidates.end(), k) == candidates.end()) candidates.push_back(k);
   }
   for (int candidate : candidates) {
-    const Keyframe& keyframe = model_.keyframes[candidate];
-    std::vector<Eigen::Vector3d> points_world;
-    std::vector<PointObservation> observations;
-    std::vector<int> matched_keypoints;
-    const MapDescriptors train = LandmarkDescriptors(keyframe);
-    for (const features::DescriptorMatch& match :
-         features::MatchDescriptors(features.descriptors, train.descriptors, options_.match_ratio)) {
-      const int landmark = train.landmarks[match.train];
-      points_world.push_back(model_.landmarks[landmark].position_world);
-      observations.push_back(Observation(features.keypoints[match.query]));
-      matched_keypoints.push_back(match.query);
-    }
-    const std::optional<Rigid3d> estimated =
-        PnpRansac(points_world, observations, focal_px_, 3.0, options_.relocalization_min_inliers, 200);
-    if (!estimated) {
-      A3D_LOG_DEBUG("model builder: frame {}: {} matches to keyframe {}, no PnP pose", frame.frame_index,
-                    points_world.size(), candidate);
-      continue;
-    }
-    PoseRefinementOptions refinement = options_.tracking_refinement;
-    refinement.residuals.focal_px = focal_px_;
-    absl::StatusOr<PoseRefinementResult> refined = RefinePose(points_world, observations, *estimated, refinement);
-    if (!refined.ok() || refined->num_inliers < options_.relocalization_min_inliers) continue;
-    Eigen::AlignedBox2f box;
-    for (size_t i = 0; i < observations.size(); ++i) {
-      if (refined->inlier[i]) box.extend(features.keypoints[matched_keypoints[i]].pixel);
-    }
-    const double coverage = box.isEmpty() ? 0 : box.volume() / (model_.camera.width * model_.camera.height);
+    const std::optional<KeyframeMatchPose> found =
+        MatchToKeyframe(features.keypoints, features.descriptors, model_.keyframes[candidate],
+                        options_.relocalization_min_inliers, 200);
+    if (!found) continue;
     const double lost_s = 1e-9 * static_cast<double>(scan_.frames[frame.frame_index].timestamp_ns - last_tracked_timestamp_ns_);
     const double max_jump_m = options_.relocalization_max_jump_m + options_.relocalization_max_speed_m_s * lost_s;
-    const double jump_m = TranslationDistance(refined->world_from_camera, last_world_from_camera_);
+    const double jump_m = TranslationDistance(found->world_from_camera, last_world_from_camera_);
     // Made-up timestamps (image folders) say nothing about how far the camera can have gone.
     const bool jump_refused = !scan_.timestamps_synthesized && jump_m > max_jump_m;
-    if (coverage < options_.relocalization_min_coverage || jump_refused) {
+    if (found->coverage < options_.relocalization_min_coverage || jump_refused) {
       A3D_LOG_DEBUG("model builder: frame {}: relocalization against keyframe {} refused (coverage {:.2f}, jump {:.2f} m)",
-                    frame.frame_index, candidate, coverage, jump_m);
+                    frame.frame_index, candidate, found->coverage, jump_m);
       continue;
     }
     ++relocalizations_;
     A3D_LOG_INFO("model builder: frame {} relocalized against keyframe {} ({} inliers)", frame.frame_index, candidate,
-                 refined->num_inliers);
-    return refined->world_from_camera;
+                 found->inliers);
+    return found->world_from_camera;
   }
   return std::nullopt;
 }
@@ -445,7 +440,7 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
   if (!initialized_) {
     if (Initialize(frame)) {
       RecordFrame(frame, model_.keyframes.back().world_from_camera);
-      previous_depth_ = frame.depth;
+      RememberDepth(frame);
       std::vector<cv::Mat> pyramid;
       cv::buildOpticalFlowPyramid(WrapGray(frame.gray), pyramid, cv::Size(options_.klt_window_px, options_.klt_window_px),
                                   options_.klt_pyramid_levels);
@@ -471,7 +466,7 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
     }
   }
   if (pose) {
-    previous_depth_ = frame.depth;
+    RememberDepth(frame);
     if (by_depth || NeedKeyframe(frame.frame_index, *pose)) {
       A3D_ASSIGN_OR_RETURN(features::FrameFeatures features, Sift(frame));
       const int keyframe = CreateKeyframe(frame, std::move(features), *pose);
@@ -495,7 +490,7 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
     return absl::OkStatus();
   }
   velocity_ = Rigid3d::Identity();
-  previous_depth_ = frame.depth;
+  RememberDepth(frame);
   const int keyframe = CreateKeyframe(frame, std::move(features), *relocalized);
   RecordFrame(frame, model_.keyframes[keyframe].world_from_camera);
   return absl::OkStatus();
@@ -517,7 +512,7 @@ bool Builder::ReinitializeSegment(const DecodedFrame& frame, features::FrameFeat
   Rigid3d dead_reckoned = last_world_from_camera_;
   for (int i = 0; i < lost_frames; ++i) dead_reckoned = dead_reckoned * velocity_;
   segment_starts_.insert(static_cast<int>(model_.keyframes.size()));
-  previous_depth_ = frame.depth;
+  RememberDepth(frame);
   const int keyframe = CreateKeyframe(frame, std::move(*features), dead_reckoned);
   RecordFrame(frame, model_.keyframes[keyframe].world_from_camera);
   A3D_LOG_INFO("model builder: frame {}: new map segment at keyframe {} after {} lost frames", frame.frame_index,
@@ -555,8 +550,9 @@ std::vector<std::pair<int, int>> Builder::MatchByProjection(const Keyframe& keyf
   std::unordered_map<int, std::pair<int, int>> best_for_keypoint;  // keypoint -> (landmark, distance)
   for (int landmark : landmarks) {
     const Eigen::Vector3d p_camera = camera_from_world * model_.landmarks[landmark].position_world;
-    const std::optional<Eigen::Vector2d> pixel = ProjectToPixel(camera_from_world, model_.landmarks[landmark].position_world);
-    if (!pixel) continue;
+    if (p_camera.z() < kMinProjectionDepthM) continue;
+    const std::optional<Eigen::Vector2d> pixel = model_.camera.Project(p_camera);
+    if (!pixel || !model_.camera.IsInImage(*pixel)) continue;
     ++landmark_state_[landmark].visible;
     int best = -1, best_distance = std::numeric_limits<int>::max(), second_distance = std::numeric_limits<int>::max();
     grid.ForEachNear(*pixel, radius, [&](int index) {
@@ -633,10 +629,8 @@ int Builder::CreateKeyframe(const DecodedFrame& frame, features::FrameFeatures f
       points_world.push_back(model_.landmarks[landmark].position_world);
       observations.push_back(Observation(keyframe.keypoints[keypoint]));
     }
-    PoseRefinementOptions refinement = options_.tracking_refinement;
-    refinement.residuals.focal_px = focal_px_;
     absl::StatusOr<PoseRefinementResult> refined =
-        matches.size() >= 3 ? RefinePose(points_world, observations, world_from_camera, refinement)
+        matches.size() >= 3 ? RefinePose(points_world, observations, world_from_camera, refinement_)
                             : absl::StatusOr<PoseRefinementResult>(absl::InvalidArgumentError("too few"));
     if (refined.ok() && refined->num_inliers >= options_.min_tracked_inliers) {
       keyframe.world_from_camera = refined->world_from_camera;
@@ -787,6 +781,43 @@ MapDescriptors Builder::LandmarkDescriptors(const Keyframe& keyframe) const {
   return out;
 }
 
+// Descriptor matches from `keypoints`/`descriptors` to the keyframe's landmarks, PnP RANSAC
+// and refinement: what relocalization and loop verification share; their gates differ.
+std::optional<KeyframeMatchPose> Builder::MatchToKeyframe(const std::vector<features::Keypoint>& keypoints,
+                                                          const features::Descriptors& descriptors,
+                                                          const Keyframe& keyframe, int min_inliers,
+                                                          int ransac_iterations) const {
+  std::vector<std::pair<int, int>> matches;  // (query keypoint, landmark)
+  std::vector<Eigen::Vector3d> points_world;
+  std::vector<PointObservation> observations;
+  const MapDescriptors train = LandmarkDescriptors(keyframe);
+  for (const features::DescriptorMatch& match : features::MatchDescriptors(descriptors, train.descriptors, options_.match_ratio)) {
+    const int landmark = train.landmarks[match.train];
+    matches.emplace_back(match.query, landmark);
+    points_world.push_back(model_.landmarks[landmark].position_world);
+    observations.push_back(Observation(keypoints[match.query]));
+  }
+  const std::optional<Rigid3d> estimated =
+      PnpRansac(points_world, observations, focal_px_, 3.0, min_inliers, ransac_iterations);
+  if (!estimated) {
+    A3D_LOG_DEBUG("model builder: {} matches to keyframe {}, no PnP pose", matches.size(), keyframe.id);
+    return std::nullopt;
+  }
+  absl::StatusOr<PoseRefinementResult> refined = RefinePose(points_world, observations, *estimated, refinement_);
+  if (!refined.ok() || refined->num_inliers < min_inliers) return std::nullopt;
+  KeyframeMatchPose found;
+  found.world_from_camera = refined->world_from_camera;
+  found.inliers = refined->num_inliers;
+  Eigen::AlignedBox2f box;
+  for (size_t i = 0; i < matches.size(); ++i) {
+    if (!refined->inlier[i]) continue;
+    found.inlier_matches.push_back(matches[i]);
+    box.extend(keypoints[matches[i].first].pixel);
+  }
+  found.coverage = box.isEmpty() ? 0 : box.volume() / (model_.camera.width * model_.camera.height);
+  return found;
+}
+
 // The keyframes sharing a landmark with `keyframe_id`: already connected in the map, so a
 // loop to one of them would add nothing.
 std::unordered_set<int> Builder::ConnectedKeyframes(int keyframe_id) const {
@@ -857,33 +888,10 @@ absl::Status Builder::DetectAndCloseLoop(int keyframe_id, const features::BowVec
 std::optional<std::pair<Rigid3d, std::vector<std::pair<int, int>>>> Builder::VerifyLoop(int new_kf, int old_kf) {
   const Keyframe& current = model_.keyframes[new_kf];
   const Keyframe& old = model_.keyframes[old_kf];
-  std::vector<std::pair<int, int>> used;  // (keypoint of current, landmark)
-  std::vector<Eigen::Vector3d> points_world;
-  std::vector<PointObservation> observations;
-  const MapDescriptors train = LandmarkDescriptors(old);
-  for (const features::DescriptorMatch& match : features::MatchDescriptors(current.descriptors, train.descriptors, options_.match_ratio)) {
-    const int landmark = train.landmarks[match.train];
-    used.emplace_back(match.query, landmark);
-    points_world.push_back(model_.landmarks[landmark].position_world);
-    observations.push_back(Observation(current.keypoints[match.query]));
-  }
-  const std::optional<Rigid3d> estimated =
-      PnpRansac(points_world, observations, focal_px_, 3.0, options_.loop_min_inliers, 300);
-  if (!estimated) return std::nullopt;
-  PoseRefinementOptions refinement = options_.tracking_refinement;
-  refinement.residuals.focal_px = focal_px_;
-  absl::StatusOr<PoseRefinementResult> refined = RefinePose(points_world, observations, *estimated, refinement);
-  if (!refined.ok() || refined->num_inliers < options_.loop_min_inliers) return std::nullopt;
-  std::vector<std::pair<int, int>> inliers;
-  Eigen::AlignedBox2f box;
-  for (size_t i = 0; i < used.size(); ++i) {
-    if (!refined->inlier[i]) continue;
-    inliers.push_back(used[i]);
-    box.extend(current.keypoints[used[i].first].pixel);
-  }
-  const double coverage = box.isEmpty() ? 0 : box.volume() / (model_.camera.width * model_.camera.height);
-  if (coverage < options_.loop_min_coverage) return std::nullopt;
-  const Rigid3d& corrected = refined->world_from_camera;
+  std::optional<KeyframeMatchPose> found =
+      MatchToKeyframe(current.keypoints, current.descriptors, old, options_.loop_min_inliers, 300);
+  if (!found || found->coverage < options_.loop_min_coverage) return std::nullopt;
+  const Rigid3d& corrected = found->world_from_camera;
   // Across a segment start the error is that of dead reckoning through the gap, not drift.
   const bool across_gap = segment_starts_.upper_bound(old_kf) != segment_starts_.end() &&
                           *segment_starts_.upper_bound(old_kf) <= new_kf;
@@ -896,7 +904,7 @@ std::optional<std::pair<Rigid3d, std::vector<std::pair<int, int>>>> Builder::Ver
                  RotationDistanceDeg(corrected, current.world_from_camera));
     return std::nullopt;
   }
-  return std::make_pair(corrected, std::move(inliers));
+  return std::make_pair(corrected, std::move(found->inlier_matches));
 }
 
 void Builder::FuseLandmark(int keep, int remove) {
