@@ -7,6 +7,14 @@
 //   build/bench/slam_bench --scan DIR [--reference TUM_FILE] [--repeats 1] [--no-loop-closure]
 //                          [--no-global-ba] [--threads 2] [--out MODEL_DIR]
 //                          [--relocalization-min-inliers N] [--depth-odometry] [--reinitialize-after N]
+//                          [--max-lost-fraction F] [--errors-out CSV]
+//   build/bench/slam_bench --scan DIR --reference TUM_FILE --score-trajectory MODEL/trajectory.txt
+//                          [--errors-out CSV]
+//
+// --errors-out writes each pose's position error after the alignment, so a large ATE can be
+// traced to where in the scan it arises; --score-trajectory scores a trajectory already built
+// (and prints the scale a similarity alignment would take: far from 1 means a depth bias,
+// not drift).
 //
 // A plain harness rather than Google Benchmark: one build is a long stateful run.
 
@@ -14,6 +22,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <fstream>
 #include <iostream>
 #include <optional>
 #include <string>
@@ -64,12 +73,28 @@ json ConsecutiveRelativeErrors(const std::vector<a3d::AssociatedPose>& associate
   return out;
 }
 
+// One line per associated pose: the frame index in the reference, the timestamp and the
+// distance between the aligned estimate and the truth, so a large ATE can be traced to the
+// stretch of the scan that causes it.
+bool WritePositionErrors(const std::vector<a3d::TimedPose>& estimated, const std::vector<a3d::TimedPose>& truth,
+                         const a3d::TrajectoryErrors& errors, const std::string& path) {
+  std::ofstream file(path);
+  file << "true_index,timestamp_ns,position_error_m\n";
+  for (const a3d::AssociatedPose& pose : a3d::AssociatePoses(estimated, truth)) {
+    const Eigen::Vector3d aligned = errors.truth_from_estimate * pose.world_from_camera_estimated.translation;
+    file << pose.true_index << "," << pose.timestamp_ns << ","
+         << (aligned - pose.world_from_camera_true.translation).norm() << "\n";
+  }
+  return static_cast<bool>(file);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   a3d::InitLoggingFromEnvironment();
   CLI::App app{"slam_bench: model builder speed and accuracy on one scan"};
-  std::string scan_dir, reference, out_dir;
+  std::string scan_dir, reference, out_dir, errors_out, score_trajectory;
+  double max_lost_fraction = -1;
   int repeats = 1, threads = 2, relocalization_min_inliers = -1, reinitialize_after = 0;
   bool no_loop_closure = false, no_global_ba = false, depth_odometry = false;
   app.add_option("--scan", scan_dir, "Scan folder (TUM layout or image folders)")->required();
@@ -82,6 +107,12 @@ int main(int argc, char** argv) {
   app.add_option("--reinitialize-after", reinitialize_after,
                  "Start a new map segment after N lost frames (experimental; 0: never)");
   app.add_option("--out", out_dir, "Write the (last) model here");
+  app.add_option("--score-trajectory", score_trajectory,
+                 "Score this TUM trajectory (a model's trajectory.txt) instead of building; needs --errors-out");
+  app.add_option("--errors-out", errors_out,
+                 "Write each pose's position error after the ATE alignment here (CSV), to see where it arises");
+  app.add_option("--max-lost-fraction", max_lost_fraction,
+                 "Fraction of lost frames that fails the build (default: the builder's)");
   app.add_option("--relocalization-min-inliers", relocalization_min_inliers,
                  "Inliers a relocalization needs (default: the builder's)");
   CLI11_PARSE(app, argc, argv);
@@ -102,12 +133,44 @@ int main(int argc, char** argv) {
     truth = *read;
     truth_source = reference;
   }
+  if (!score_trajectory.empty()) {
+    absl::StatusOr<std::vector<a3d::TimedPose>> estimated = a3d::ReadTumTrajectory(score_trajectory);
+    if (!estimated.ok()) {
+      std::cerr << "slam_bench: " << estimated.status().message() << "\n";
+      return 1;
+    }
+    absl::StatusOr<a3d::TrajectoryErrors> errors = a3d::ComputeTrajectoryErrors(*estimated, truth, {});
+    if (!errors.ok()) {
+      std::cerr << "slam_bench: " << errors.status().message() << "\n";
+      return 1;
+    }
+    if (!errors_out.empty() && !WritePositionErrors(*estimated, truth, *errors, errors_out)) {
+      std::cerr << "slam_bench: cannot write " << errors_out << "\n";
+      return 1;
+    }
+    // A scale that differs from 1 in the similarity alignment points at a metric bias
+    // (depth), not at drift.
+    a3d::TrajectoryErrorOptions with_scale;
+    with_scale.estimate_scale = true;
+    absl::StatusOr<a3d::TrajectoryErrors> scaled = a3d::ComputeTrajectoryErrors(*estimated, truth, with_scale);
+    std::cout << json{{"trajectory", score_trajectory},
+                      {"reference", truth_source},
+                      {"ate_rmse_m", errors->ate_rmse_m},
+                      {"ate_max_m", errors->ate_max_m},
+                      {"associated_poses", errors->associated_poses},
+                      {"similarity_scale", scaled.ok() ? json(scaled->truth_from_estimate.scale) : json(nullptr)},
+                      {"ate_rmse_m_with_scale", scaled.ok() ? json(scaled->ate_rmse_m) : json(nullptr)}}
+                     .dump(2)
+              << std::endl;
+    return 0;
+  }
   a3d::slam::ModelBuilderOptions options;
   options.loop_closure = !no_loop_closure;
   options.global_bundle_adjustment = !no_global_ba;
   options.threads = threads;
   options.depth_odometry = depth_odometry;
   options.reinitialize_after_lost_frames = reinitialize_after;
+  if (max_lost_fraction >= 0) options.max_lost_fraction = max_lost_fraction;
   if (relocalization_min_inliers > 0) options.relocalization_min_inliers = relocalization_min_inliers;
 
   std::vector<double> fps;
@@ -150,6 +213,10 @@ int main(int argc, char** argv) {
       out["associated_poses"] = errors->associated_poses;
       out["rpe_trans_m_per_m"] = errors->rpe_trans_m_per_m ? json(*errors->rpe_trans_m_per_m) : json(nullptr);
       out["consecutive"] = ConsecutiveRelativeErrors(a3d::AssociatePoses(model->trajectory, truth));
+      if (!errors_out.empty() && !WritePositionErrors(model->trajectory, truth, *errors, errors_out)) {
+        std::cerr << "slam_bench: cannot write " << errors_out << "\n";
+        return 1;
+      }
     } else {
       out["reference_error"] = std::string(errors.status().message());
     }

@@ -125,6 +125,10 @@ absl::StatusOr<PoseTrack> MakeScanPath(const SimScene& scene, const ScanPathOpti
       t = AppendMove(*position, *position, look, ahead, options, t, &samples);
       t = AppendMove(*position, a, ahead, ahead, options, t, &samples);
       t = AppendMove(a, a, ahead, sweep_look(along, left), options, t, &samples);
+      // The scanner now stands at the aisle's start: without this the first pass walked
+      // from the previous aisle again, and the path jumped back 2.5 m in one sample.
+      position = a;
+      look = sweep_look(along, left);
     }
     for (int pass = 0; pass < options.passes; ++pass) {
       const bool forward = pass % 2 == 0;

@@ -13,6 +13,10 @@ a3d_module(NAME slam_model
 a3d_test(NAME slam_optimization_test
   SOURCES optimization_test.cc
   DEPS a3d_slam_optimization)
+if(TARGET slam_optimization_test)
+  target_compile_definitions(slam_optimization_test PRIVATE
+                             A3D_SLAM_TESTDATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/testdata")
+endif()
 
 a3d_test(NAME slam_model_io_test
   SOURCES model_io_test.cc

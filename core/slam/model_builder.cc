@@ -113,9 +113,14 @@ class KeypointGrid {
   std::vector<std::vector<int>> cells_;
 };
 
-// PnP RANSAC (OpenCV, AP3P minimal solver) on normalized image coordinates;
-// world_from_camera, or nullopt when fewer than `min_inliers` agree within `threshold_px`.
-std::optional<Rigid3d> PnpRansac(const std::vector<Eigen::Vector3d>& points_world,
+struct PnpEstimate {
+  Rigid3d world_from_camera;
+  std::vector<bool> inlier;  // per 2D-3D match; what RefinePose starts from
+};
+
+// PnP RANSAC (OpenCV, AP3P minimal solver) on normalized image coordinates; nullopt when
+// fewer than `min_inliers` agree within `threshold_px`.
+std::optional<PnpEstimate> PnpRansac(const std::vector<Eigen::Vector3d>& points_world,
                                  const std::vector<PointObservation>& observations, double focal_px,
                                  double threshold_px, int min_inliers, int iterations) {
   if (static_cast<int>(points_world.size()) < std::max(4, min_inliers)) return std::nullopt;
@@ -144,7 +149,9 @@ std::optional<Rigid3d> PnpRansac(const std::vector<Eigen::Vector3d>& points_worl
   cv::cv2eigen(rotation_cv, rotation);
   const Rigid3d camera_from_world(Eigen::Quaterniond(rotation),
                                   Eigen::Vector3d(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2)));
-  return camera_from_world.Inverse();
+  PnpEstimate estimate{camera_from_world.Inverse(), std::vector<bool>(points_world.size(), false)};
+  for (int index : inliers) estimate.inlier[index] = true;
+  return estimate;
 }
 
 // The descriptors of a keyframe's keypoints that carry a live landmark, with the landmark
@@ -161,6 +168,11 @@ struct KeyframeMatchPose {
   int inliers = 0;
   std::vector<std::pair<int, int>> inlier_matches;  // (query keypoint, landmark)
   double coverage = 0;  // inliers' bounding box / image area
+};
+
+struct Relocalization {
+  int keyframe = 0;  // the keyframe matched against
+  KeyframeMatchPose match;
 };
 
 class Builder {
@@ -181,7 +193,7 @@ class Builder {
   bool Initialize(const DecodedFrame& frame);
   std::optional<Rigid3d> TrackByFlow(const DecodedFrame& frame, const Rigid3d& predicted);
   bool NeedKeyframe(int frame_index, const Rigid3d& world_from_camera) const;
-  std::optional<Rigid3d> Relocalize(const DecodedFrame& frame, const features::FrameFeatures& features);
+  std::optional<Relocalization> Relocalize(const DecodedFrame& frame, const features::FrameFeatures& features);
   bool ReinitializeSegment(const DecodedFrame& frame, features::FrameFeatures* features);
   // Keeps the frame's depth for depth odometry (a 1.2 MB copy, so only when it is on).
   void RememberDepth(const DecodedFrame& frame) {
@@ -239,6 +251,7 @@ class Builder {
   int relocalizations_ = 0;
   int depth_tracked_frames_ = 0;
   std::set<int> segment_starts_;  // keyframes that began a segment after a loss
+  std::set<int> relocalized_keyframes_;  // keyframes made where a relocalization ended a gap
   features::DepthImage previous_depth_;  // of the last tracked frame, for depth odometry
   bool vocabulary_ready_ = false;
   PhaseTimes times_;
@@ -253,6 +266,7 @@ class Builder {
   int last_tracked_frame_index_ = 0;
   Rigid3d velocity_;  // previous_from_current of the last two tracked frames
   int last_keyframe_ = -1;
+  int relocalized_against_ = -1;  // while the keyframe of a relocalization is made
   int last_keyframe_inliers_ = 0;
   int last_tracked_inliers_ = 0;
 };
@@ -355,9 +369,11 @@ std::optional<Rigid3d> Builder::TrackByFlow(const DecodedFrame& frame, const Rig
   if (!refined.ok() || refined->num_inliers < options_.min_tracked_inliers) {
     // The motion model was wrong (a sudden turn): estimate the pose afresh, then refine.
     auto scope_ransac = times_.Measure("tracking_ransac");
-    const std::optional<Rigid3d> estimated =
+    const std::optional<PnpEstimate> estimated =
         PnpRansac(points_world, observations, focal_px_, 3.0, options_.min_tracked_inliers, 100);
-    if (estimated) refined = RefinePose(points_world, observations, *estimated, refinement_);
+    if (estimated) {
+      refined = RefinePose(points_world, observations, estimated->world_from_camera, refinement_, estimated->inlier);
+    }
   }
   if (!refined.ok() || refined->num_inliers < options_.min_tracked_inliers) {
     A3D_LOG_DEBUG("model builder: frame {}: {} of {} followed landmarks fit the pose{}", frame.frame_index,
@@ -397,7 +413,7 @@ void Builder::RecordFrame(const DecodedFrame& frame, const Rigid3d& world_from_c
   last_frame_tracked_ = true;
 }
 
-std::optional<Rigid3d> Builder::Relocalize(const DecodedFrame& frame, const features::FrameFeatures& features) {
+std::optional<Relocalization> Builder::Relocalize(const DecodedFrame& frame, const features::FrameFeatures& features) {
   auto scope = times_.Measure("relocalization");
   std::vector<int> candidates;
   if (vocabulary_ready_) {
@@ -410,27 +426,48 @@ std::optional<Rigid3d> Builder::Relocalize(const DecodedFrame& frame, const feat
        k >= 0 && k >= static_cast<int>(model_.keyframes.size()) - options_.local_map_keyframes; --k) {
     if (std::find(candidates.begin(), candidates.end(), k) == candidates.end()) candidates.push_back(k);
   }
+  // Every candidate is tried and the one with the most inliers wins, unless another one
+  // places the camera elsewhere with nearly as many: repeated packages make look-alike
+  // places (a relocalization once put the camera exactly one shelf section, 1 m, off), and a
+  // later frame that sees more of the place decides.
+  std::vector<Relocalization> accepted;
+  const double lost_s = 1e-9 * static_cast<double>(scan_.frames[frame.frame_index].timestamp_ns - last_tracked_timestamp_ns_);
+  const double max_jump_m = options_.relocalization_max_jump_m + options_.relocalization_max_speed_m_s * lost_s;
   for (int candidate : candidates) {
     const std::optional<KeyframeMatchPose> found =
         MatchToKeyframe(features.keypoints, features.descriptors, model_.keyframes[candidate],
                         options_.relocalization_min_inliers, 200);
     if (!found) continue;
-    const double lost_s = 1e-9 * static_cast<double>(scan_.frames[frame.frame_index].timestamp_ns - last_tracked_timestamp_ns_);
-    const double max_jump_m = options_.relocalization_max_jump_m + options_.relocalization_max_speed_m_s * lost_s;
     const double jump_m = TranslationDistance(found->world_from_camera, last_world_from_camera_);
     // Made-up timestamps (image folders) say nothing about how far the camera can have gone.
     const bool jump_refused = !scan_.timestamps_synthesized && jump_m > max_jump_m;
     if (found->coverage < options_.relocalization_min_coverage || jump_refused) {
-      A3D_LOG_DEBUG("model builder: frame {}: relocalization against keyframe {} refused (coverage {:.2f}, jump {:.2f} m)",
-                    frame.frame_index, candidate, found->coverage, jump_m);
+      A3D_LOG_DEBUG("model builder: frame {}: relocalization against keyframe {} refused ({} inliers, coverage {:.2f}, "
+                    "jump {:.2f} m of {:.2f} allowed)",
+                    frame.frame_index, candidate, found->inliers, found->coverage, jump_m, max_jump_m);
       continue;
     }
-    ++relocalizations_;
-    A3D_LOG_INFO("model builder: frame {} relocalized against keyframe {} ({} inliers)", frame.frame_index, candidate,
-                 found->inliers);
-    return found->world_from_camera;
+    accepted.push_back({candidate, *found});
   }
-  return std::nullopt;
+  if (accepted.empty()) return std::nullopt;
+  const auto best = std::max_element(accepted.begin(), accepted.end(), [](const Relocalization& a, const Relocalization& b) {
+    return a.match.inliers < b.match.inliers;
+  });
+  for (const Relocalization& other : accepted) {
+    const bool elsewhere =
+        TranslationDistance(other.match.world_from_camera, best->match.world_from_camera) > options_.relocalization_ambiguity_m ||
+        RotationDistanceDeg(other.match.world_from_camera, best->match.world_from_camera) > options_.relocalization_ambiguity_deg;
+    if (elsewhere && other.match.inliers >= options_.relocalization_ambiguity_ratio * best->match.inliers) {
+      A3D_LOG_DEBUG("model builder: frame {}: ambiguous relocalization: keyframes {} ({} inliers) and {} ({}) place the camera {:.2f} m apart",
+                    frame.frame_index, best->keyframe, best->match.inliers, other.keyframe, other.match.inliers,
+                    TranslationDistance(other.match.world_from_camera, best->match.world_from_camera));
+      return std::nullopt;
+    }
+  }
+  ++relocalizations_;
+  A3D_LOG_INFO("model builder: frame {} relocalized against keyframe {} ({} inliers)", frame.frame_index, best->keyframe,
+               best->match.inliers);
+  return *best;
 }
 
 absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
@@ -478,7 +515,7 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
   // Lost: relocalize with SIFT against keyframes, and restart tracking from a new keyframe.
   last_frame_tracked_ = false;
   A3D_ASSIGN_OR_RETURN(features::FrameFeatures features, Sift(frame));
-  std::optional<Rigid3d> relocalized = Relocalize(frame, features);
+  std::optional<Relocalization> relocalized = Relocalize(frame, features);
   if (!relocalized && ReinitializeSegment(frame, &features)) return absl::OkStatus();
   if (!relocalized) {
     if (gaps_.empty() || gaps_.back().last_frame != frame.frame_index - 1) {
@@ -491,7 +528,17 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
   }
   velocity_ = Rigid3d::Identity();
   RememberDepth(frame);
-  const int keyframe = CreateKeyframe(frame, std::move(features), *relocalized);
+  // The new keyframe joins the map where it was found, not where tracking was lost: the
+  // local map it matches (and bundle-adjusts with) is the matched keyframe's neighbourhood.
+  tracked_.clear();
+  for (const auto& [keypoint, landmark] : relocalized->match.inlier_matches) {
+    const Eigen::Vector2f& pixel = features.keypoints[keypoint].pixel;
+    tracked_.push_back({landmark, cv::Point2f(pixel.x(), pixel.y())});
+  }
+  relocalized_against_ = relocalized->keyframe;
+  const int keyframe = CreateKeyframe(frame, std::move(features), relocalized->match.world_from_camera);
+  relocalized_against_ = -1;
+  relocalized_keyframes_.insert(keyframe);
   RecordFrame(frame, model_.keyframes[keyframe].world_from_camera);
   return absl::OkStatus();
 }
@@ -530,6 +577,11 @@ std::vector<int> Builder::LocalMapLandmarks() const {
     if (landmark >= 0 && !landmark_state_[landmark].bad && seen.insert(landmark).second) landmarks.push_back(landmark);
   };
   for (const TrackedPoint& point : tracked_) add(point.landmark);
+  if (relocalized_against_ >= 0) {
+    for (int k : ConnectedKeyframes(relocalized_against_)) {
+      for (int landmark : model_.keyframes[k].landmark_of_keypoint) add(landmark);
+    }
+  }
   const int newest = static_cast<int>(model_.keyframes.size()) - 1;
   for (int k = newest; k >= 0 && k > newest - options_.local_map_keyframes; --k) {
     for (int landmark : model_.keyframes[k].landmark_of_keypoint) add(landmark);
@@ -797,13 +849,14 @@ std::optional<KeyframeMatchPose> Builder::MatchToKeyframe(const std::vector<feat
     points_world.push_back(model_.landmarks[landmark].position_world);
     observations.push_back(Observation(keypoints[match.query]));
   }
-  const std::optional<Rigid3d> estimated =
+  const std::optional<PnpEstimate> estimated =
       PnpRansac(points_world, observations, focal_px_, 3.0, min_inliers, ransac_iterations);
   if (!estimated) {
     A3D_LOG_DEBUG("model builder: {} matches to keyframe {}, no PnP pose", matches.size(), keyframe.id);
     return std::nullopt;
   }
-  absl::StatusOr<PoseRefinementResult> refined = RefinePose(points_world, observations, *estimated, refinement_);
+  absl::StatusOr<PoseRefinementResult> refined =
+      RefinePose(points_world, observations, estimated->world_from_camera, refinement_, estimated->inlier);
   if (!refined.ok() || refined->num_inliers < min_inliers) return std::nullopt;
   KeyframeMatchPose found;
   found.world_from_camera = refined->world_from_camera;
@@ -949,9 +1002,11 @@ absl::Status Builder::CloseLoop(int new_kf, int old_kf, const Rigid3d& corrected
   std::vector<PoseGraphEdge> edges;
   auto relative = [&](int i, int j) { return old_poses[i].Inverse() * old_poses[j]; };
   constexpr double kWeight = 100;  // equal for all edges: 1 cm, 0.01 rad
-  // A segment's first keyframe hangs on its predecessor by dead reckoning only: 1 m, 1 rad.
+  // A segment's first keyframe hangs on its predecessor by dead reckoning only, and a
+  // relocalized one on a predecessor seen before a gap: 1 m, 1 rad. What ties a relocalized
+  // keyframe to the map is the landmarks it shares with the keyframe it was found against.
   for (int k = 1; k < count; ++k) {
-    const double weight = segment_starts_.count(k) ? 1.0 : kWeight;
+    const double weight = segment_starts_.count(k) || relocalized_keyframes_.count(k) ? 1.0 : kWeight;
     edges.push_back({k - 1, k, relative(k - 1, k), weight, weight});
   }
   for (const auto& [pair, landmarks] : shared) {

@@ -64,6 +64,11 @@ struct ModelBuilderOptions {
   double relocalization_min_coverage = 0.1;  // inliers' bounding box / image area
   double relocalization_max_jump_m = 0.5;
   double relocalization_max_speed_m_s = 1.0;  // allowed jump grows by this per second lost
+  // A relocalization is refused as ambiguous when another keyframe gives a pose this far
+  // from the best one with at least this fraction of its inliers (look-alike places).
+  double relocalization_ambiguity_m = 0.3;
+  double relocalization_ambiguity_deg = 10;
+  double relocalization_ambiguity_ratio = 0.6;
   // After this many frames lost without relocalization, start a new map segment at the
   // motion model's pose (0: never; wait for relocalization). Off by default: on `paper` it
   // cut the lost frames from 9.7 % to 0.9 % but dead reckoning through the gaps put the

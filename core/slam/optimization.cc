@@ -270,12 +270,18 @@ ObservationError ComputeError(const PoseBlock& camera_from_world, const Eigen::V
 
 absl::Status ValidatePoseRefinement(const std::vector<Eigen::Vector3d>& points_world,
                                     const std::vector<PointObservation>& observations,
-                                    const Rigid3d& initial, const PoseRefinementOptions& options) {
+                                    const Rigid3d& initial, const PoseRefinementOptions& options,
+                                    const std::vector<bool>& initial_inlier) {
   constexpr std::string_view kWhere = "RefinePose";
   if (points_world.size() != observations.size()) {
     return absl::InvalidArgumentError(absl::StrCat("RefinePose: ", points_world.size(),
                                                    " points but ", observations.size(),
                                                    " observations"));
+  }
+  if (!initial_inlier.empty() && initial_inlier.size() != observations.size()) {
+    return absl::InvalidArgumentError(absl::StrCat("RefinePose: ", initial_inlier.size(),
+                                                   " initial inlier flags for ",
+                                                   observations.size(), " observations"));
   }
   if (observations.size() < 3) {
     return absl::InvalidArgumentError(absl::StrCat(
@@ -330,15 +336,18 @@ bool ClassifyInliers(const PoseBlock& camera_from_world,
 absl::StatusOr<PoseRefinementResult> RefinePose(const std::vector<Eigen::Vector3d>& points_world,
                                                 const std::vector<PointObservation>& observations,
                                                 const Rigid3d& initial_world_from_camera,
-                                                const PoseRefinementOptions& options) {
-  A3D_RETURN_IF_ERROR(
-      ValidatePoseRefinement(points_world, observations, initial_world_from_camera, options));
+                                                const PoseRefinementOptions& options,
+                                                const std::vector<bool>& initial_inlier) {
+  A3D_RETURN_IF_ERROR(ValidatePoseRefinement(points_world, observations, initial_world_from_camera,
+                                             options, initial_inlier));
   const ResidualOptions& residuals = options.residuals;
   PoseBlock camera_from_world = ToBlock(initial_world_from_camera.Inverse());
-  // Every observation starts as an inlier; later rounds zero the weight of outliers.
-  std::vector<double> weights(observations.size(), 1.0);
+  // Observations start as inliers (or as the caller flagged them); later rounds set the
+  // weight of outliers to zero and of inliers to one.
   PoseRefinementResult result;
-  result.inlier.assign(observations.size(), true);
+  result.inlier = initial_inlier.empty() ? std::vector<bool>(observations.size(), true) : initial_inlier;
+  std::vector<double> weights(observations.size());
+  for (size_t k = 0; k < observations.size(); ++k) weights[k] = result.inlier[k] ? 1.0 : 0.0;
 
   PoseManifold manifold;
   OptionalHuber reprojection_loss(residuals.huber_px);

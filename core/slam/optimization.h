@@ -52,10 +52,18 @@ struct PoseRefinementResult {
 
 // InvalidArgument when sizes differ or there are fewer than 3 observations; the result may
 // have few inliers (the caller decides whether tracking succeeded).
+//
+// `initial_inlier` (empty, or one flag per observation) says which observations the first
+// round uses; the outlier rounds then classify all of them again. Pass the inliers of a PnP
+// RANSAC: with many outliers in the first round Huber (which caps but does not cancel their
+// pull) drags the pose off, and the rounds then keep the points that fit the wrong pose. On
+// a relocalization with half the matches wrong that turned a 0.13 degree RANSAC pose into a
+// 3.4 degree one.
 absl::StatusOr<PoseRefinementResult> RefinePose(const std::vector<Eigen::Vector3d>& points_world,
                                                 const std::vector<PointObservation>& observations,
                                                 const Rigid3d& initial_world_from_camera,
-                                                const PoseRefinementOptions& options);
+                                                const PoseRefinementOptions& options,
+                                                const std::vector<bool>& initial_inlier = {});
 
 struct BundleAdjustmentProblem {
   std::vector<Rigid3d> world_from_camera;

@@ -1,11 +1,14 @@
 #include "core/slam/optimization.h"
 
 #include <cmath>
+#include <fstream>
+#include <string>
 #include <random>
 #include <vector>
 
 #include <Eigen/Geometry>
 
+#include "gmock/gmock.h"
 #include "gtest/gtest.h"
 
 namespace a3d::slam {
@@ -203,6 +206,76 @@ TEST(RefinePose, RejectsTooFewOrMismatchedObservations) {
   const std::vector<Eigen::Vector3d> three_points = {{0, 0, 1}, {1, 0, 2}, {0, 1, 3}};
   EXPECT_EQ(RefinePose(three_points, observations, Rigid3d(), {}).status().code(),
             absl::StatusCode::kInvalidArgument);
+}
+
+struct RecordedPoseProblem {
+  Rigid3d ransac_world_from_camera;
+  Rigid3d true_world_from_camera;
+  std::vector<Eigen::Vector3d> points_world;
+  std::vector<PointObservation> observations;
+  std::vector<bool> ransac_inlier;
+};
+
+Rigid3d ReadPoseLine(std::istream& in) {
+  double v[7];
+  for (double& value : v) in >> value;
+  return Rigid3d(Eigen::Quaterniond(v[6], v[3], v[4], v[5]), Eigen::Vector3d(v[0], v[1], v[2]));
+}
+
+// testdata/relocalization_problem.txt (its header says what the columns are).
+RecordedPoseProblem ReadRecordedPoseProblem() {
+  std::ifstream in(std::string(A3D_SLAM_TESTDATA_DIR) + "/relocalization_problem.txt");
+  EXPECT_TRUE(in) << "cannot open the recorded relocalization";
+  std::string line;
+  while (in.peek() == '#') std::getline(in, line);
+  RecordedPoseProblem problem;
+  problem.ransac_world_from_camera = ReadPoseLine(in);
+  problem.true_world_from_camera = ReadPoseLine(in);
+  double x, y, z, normalized_x, normalized_y, depth_m;
+  int inlier;
+  while (in >> x >> y >> z >> normalized_x >> normalized_y >> depth_m >> inlier) {
+    problem.points_world.emplace_back(x, y, z);
+    PointObservation observation;
+    observation.normalized = Eigen::Vector2d(normalized_x, normalized_y);
+    observation.depth_m = depth_m;
+    problem.observations.push_back(observation);
+    problem.ransac_inlier.push_back(inlier != 0);
+  }
+  return problem;
+}
+
+// A real relocalization (a3d-sim `paper`): 233 SIFT matches to a keyframe's landmarks, 110 of
+// them wrong by hundreds of pixels (look-alike packages). Started with every match in play,
+// Huber caps the pull of each wrong match but does not cancel it; together they dragged the
+// pose 3.4 degrees off and the outlier round then kept the matches that fit the wrong pose.
+// Started from RANSAC's pose and inliers, refinement must keep the right pose.
+TEST(RefinePose, StartsFromTheGivenInliers) {
+  const RecordedPoseProblem problem = ReadRecordedPoseProblem();
+  ASSERT_EQ(problem.points_world.size(), 233u);
+  PoseRefinementOptions options;  // the model builder's
+  const auto from_ransac = RefinePose(problem.points_world, problem.observations, problem.ransac_world_from_camera,
+                                      options, problem.ransac_inlier);
+  ASSERT_TRUE(from_ransac.ok()) << from_ransac.status();
+  const Rigid3d& truth = problem.true_world_from_camera;
+  const double error_deg = RotationDistanceDeg(from_ransac->world_from_camera, truth);
+  const auto from_all =
+      RefinePose(problem.points_world, problem.observations, problem.ransac_world_from_camera, options);
+  ASSERT_TRUE(from_all.ok()) << from_all.status();
+  printf("rotation error: RANSAC %.3f deg; refined from its inliers %.3f deg, from all matches %.3f deg\n",
+         RotationDistanceDeg(problem.ransac_world_from_camera, truth), error_deg,
+         RotationDistanceDeg(from_all->world_from_camera, truth));
+  EXPECT_LT(error_deg, 0.1);
+  EXPECT_LT(TranslationDistance(from_ransac->world_from_camera, truth), 0.003);
+  EXPECT_GE(from_ransac->num_inliers, 120);
+}
+
+TEST(RefinePose, RejectsInlierFlagsOfTheWrongCount) {
+  const std::vector<Eigen::Vector3d> points = {{0, 0, 1}, {1, 0, 2}, {0, 1, 3}};
+  const std::vector<PointObservation> observations(3);
+  const absl::StatusOr<PoseRefinementResult> result =
+      RefinePose(points, observations, Rigid3d(), {}, std::vector<bool>{true, false});
+  ASSERT_EQ(result.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(result.status().message()), testing::HasSubstr("2 initial inlier flags for 3"));
 }
 
 // ---- BundleAdjust ----

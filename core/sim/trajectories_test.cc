@@ -1,0 +1,54 @@
+#include "core/sim/trajectories.h"
+
+#include <Eigen/Geometry>
+
+#include "core/geometry/rigid3.h"
+#include "core/sim/scene.h"
+#include "gtest/gtest.h"
+
+namespace a3d::sim {
+namespace {
+
+// Three parallel aisles 2.5 m apart, 17 m long, as in the `paper` preset's shop.
+SimScene ThreeAisles() {
+  SimScene scene;
+  for (const float y : {1.5f, 4.0f, 6.5f}) {
+    scene.aisle_paths.push_back({Eigen::Vector2f(1.5f, y), Eigen::Vector2f(18.5f, y)});
+  }
+  return scene;
+}
+
+// The scan path is what SLAM has to follow: between two 100 Hz samples the camera may move
+// no faster than the walking speed (plus the head bob) and turn no faster than the sweep and
+// the turns allow. A jump (the path once went back 2.5 m in one sample when it entered the
+// next aisle) is a teleport no tracker can follow and no real scan has.
+TEST(MakeScanPath, NeverJumpsBetweenSamples) {
+  ScanPathOptions options;
+  options.passes = 3;
+  const absl::StatusOr<PoseTrack> path = MakeScanPath(ThreeAisles(), options);
+  ASSERT_TRUE(path.ok()) << path.status();
+  const std::vector<TimedPose>& samples = path->samples();
+  ASSERT_GT(samples.size(), 1000u);
+  double max_speed_m_s = 0, max_turn_deg_s = 0;
+  for (size_t i = 1; i < samples.size(); ++i) {
+    const double dt_s = 1e-9 * static_cast<double>(samples[i].timestamp_ns - samples[i - 1].timestamp_ns);
+    ASSERT_GT(dt_s, 0) << "timestamps must increase at sample " << i;
+    max_speed_m_s = std::max(max_speed_m_s,
+                             TranslationDistance(samples[i].world_from_camera, samples[i - 1].world_from_camera) / dt_s);
+    max_turn_deg_s = std::max(max_turn_deg_s,
+                              RotationDistanceDeg(samples[i].world_from_camera, samples[i - 1].world_from_camera) / dt_s);
+  }
+  // A smooth step peaks at 1.5x its mean speed; the bob adds 0.17 m/s at most.
+  EXPECT_LT(max_speed_m_s, 1.5 * options.speed_m_s + 0.2);
+  EXPECT_LT(max_turn_deg_s, 3 * options.turn_rate_deg_s);
+  // Every aisle is visited: the path reaches each aisle's line.
+  for (const float y : {1.5f, 4.0f, 6.5f}) {
+    const bool visited = std::any_of(samples.begin(), samples.end(), [&](const TimedPose& s) {
+      return std::abs(s.world_from_camera.translation.y() - y) < 0.01 && s.world_from_camera.translation.x() > 10;
+    });
+    EXPECT_TRUE(visited) << "aisle at y=" << y;
+  }
+}
+
+}  // namespace
+}  // namespace a3d::sim
