@@ -87,6 +87,48 @@ TEST(ModelBuilderTest, TracksARevisitingScanClosesTheLoopAndSavesTheModel) {
   EXPECT_EQ(read->trajectory.size(), model->trajectory.size());
 }
 
+// Frames on the way back blanked out (a hand over the lens): tracking is lost, the gap is
+// reported, and when the images return the camera is relocalized in the map of the first
+// pass, where it really is (the poses after the gap agree with the truth like the others).
+TEST(ModelBuilderTest, RelocalizesAfterABlackout) {
+  testing::TempDir temp;
+  absl::StatusOr<sim::SimConfig> config = RevisitConfig();
+  ASSERT_TRUE(config.ok()) << config.status();
+  const std::filesystem::path data = temp.path() / "sim";
+  ASSERT_TRUE(sim::GenerateCapture(*config, data, {}, {}).ok());
+  absl::StatusOr<RgbdScan> scan = ReadScan(data / "scan");
+  ASSERT_TRUE(scan.ok()) << scan.status();
+  const int frames = static_cast<int>(scan->frames.size());
+  const int blank_first = frames * 3 / 4, blank_count = 12;
+  for (int i = blank_first; i < blank_first + blank_count; ++i) {
+    testing::WriteGrey8Png(scan->root / scan->frames[i].rgb_path, scan->camera.width, scan->camera.height);
+    testing::WriteDepthPng(scan->root / scan->frames[i].depth_path, scan->camera.width, scan->camera.height, 0);
+  }
+  ModelBuilderOptions options;
+  options.vocabulary_training_keyframes = 10;
+  options.loop_min_keyframe_gap = 10;
+  absl::StatusOr<Model> model = BuildModel(*scan, options, {});
+  ASSERT_TRUE(model.ok()) << model.status();
+
+  const nlohmann::json& report = model->report;
+  ASSERT_EQ(report["gaps"].size(), 1u) << report.dump(2);
+  EXPECT_EQ(report["gaps"][0]["first_frame"].get<int>(), blank_first);
+  const int last_lost = report["gaps"][0]["last_frame"].get<int>();
+  EXPECT_GE(last_lost, blank_first + blank_count - 1);
+  // At this quarter resolution the first frames back give fewer than the 50 inliers asked
+  // (measured: relocalized on the 11th); more than 20 (1.3 s) would mean it does not work.
+  EXPECT_LT(last_lost, blank_first + blank_count + 20) << "relocalized too late";
+  EXPECT_GE(report["relocalizations"].get<int>(), 1);
+
+  absl::StatusOr<std::vector<TimedPose>> truth = ReadTumTrajectory(data / "groundtruth" / "scan_trajectory.txt");
+  ASSERT_TRUE(truth.ok()) << truth.status();
+  absl::StatusOr<TrajectoryErrors> errors = ComputeTrajectoryErrors(model->trajectory, *truth, {});
+  ASSERT_TRUE(errors.ok()) << errors.status();
+  EXPECT_EQ(errors->associated_poses, frames - (last_lost - blank_first + 1));
+  EXPECT_LT(errors->ate_rmse_m, 0.02) << report.dump(2);
+  EXPECT_LT(errors->ate_max_m, 0.05) << report.dump(2);
+}
+
 // A scan of blank images with no depth: nothing to start from, and the error says so.
 TEST(ModelBuilderTest, BlankScanFailsWithAReason) {
   testing::TempDir temp;
