@@ -21,8 +21,12 @@
 //    corrects all keyframes by pose-graph optimization (OptimizePoseGraph) and their
 //    landmarks with them; the matched landmarks are fused. A global bundle adjustment ends
 //    the build.
-//  - Tracking loss: the frame is relocalized against candidate keyframes (retrieval, or the
-//    recent keyframes before the vocabulary exists). Optionally (reinitialize_after_lost_frames)
+//  - Tracking loss: the frame is relocalized against candidate keyframes (retrieval, and the
+//    recent keyframes). Every candidate is tried (PnP RANSAC, then refinement from RANSAC's
+//    inliers); the one with the most inliers wins unless another places the camera elsewhere
+//    with nearly as many (look-alike places), and the jump from the last pose must be
+//    possible for a walking person. The new keyframe matches and bundle-adjusts with the map
+//    around the keyframe it was found against. Optionally (reinitialize_after_lost_frames)
 //    a new map segment starts at the motion model's pose when that fails for a few frames,
 //    weakly linked in the pose graph so a later loop can correct it. Frames that cannot be
 //    localized are left out of the trajectory and reported as gaps; when more than
