@@ -15,8 +15,10 @@ PACKAGES=(
   libopenni2-dev               # a3d-capture: live ASUS Xtion / Kinect and .oni playback
   # utilities
   libspdlog-dev libfmt-dev nlohmann-json3-dev libcli11-dev libzstd-dev zlib1g-dev
+  libtinygltf-dev              # fuse-mesh: the glTF binary (.glb) the server and viewers serve
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
+  python3-open3d               # bench/fusion_peer.py: Open3D's ScalableTSDFVolume, the peer
   # video: OpenCV's videoio uses FFmpeg; the ffmpeg tool makes test clips; opencv-doc images
   ffmpeg opencv-doc
 )
