@@ -30,3 +30,12 @@ if(TARGET a3d_slam)
   add_executable(slam_bench slam_bench.cc)
   target_link_libraries(slam_bench PRIVATE a3d_slam a3d_eval CLI11::CLI11 nlohmann_json::nlohmann_json)
 endif()
+
+# TSDF fusion on one scan (integration ms/frame, extraction, memory, distance to a peer or
+# true mesh): build/bench/fusion_bench --scan DIR [...]; JSON on stdout. The Open3D peer is
+# bench/fusion_peer.py (Debian's python3-open3d).
+if(TARGET a3d_fusion)
+  add_executable(fusion_bench fusion_bench.cc)
+  target_link_libraries(fusion_bench PRIVATE a3d_fusion a3d_eval a3d_raycast a3d_scan CLI11::CLI11
+                        nlohmann_json::nlohmann_json)
+endif()

@@ -15,7 +15,10 @@
 #include <signal.h>
 
 // Eigen first: a header below (resolv.h via gRPC) defines a macro that breaks Eigen.
+#include "core/eval/mesh_metrics.h"
 #include "core/eval/trajectory_metrics.h"
+#include "core/mesh/ply_io.h"
+#include "core/raycast/raycast_scene.h"
 #include "core/scan/tum_format.h"
 
 #include <fstream>
@@ -582,6 +585,38 @@ TEST(ServiceEndToEnd, BuildModelOnAnUploadedScan) {
   ASSERT_TRUE(summary.count("keyframes"));
   EXPECT_GT(summary.at("keyframes").number_value(), 5);
   EXPECT_GE(summary.at("loops_closed").number_value(), 1);
+
+  // fuse-mesh after the model: the server passes the model's trajectory, the worker fuses
+  // with it, and the mesh (aligned to the truth through the SLAM trajectory, as a3d-eval
+  // does) lies on the true surface.
+  pb::SubmitJobRequest fuse;
+  fuse.set_type("fuse-mesh");
+  fuse.mutable_subject()->mutable_scan_id()->set_value(scan_id);
+  fuse.add_depends_on()->set_value(model_job.id().value());
+  pb::Job mesh_job;
+  ASSERT_TRUE(Call(admin, [&](auto* c) { return jobs->SubmitJob(c, fuse, &mesh_job); }).ok());
+  EXPECT_EQ(mesh_job.inputs().at("trajectory").sha256(), model.files().at("trajectory").sha256());
+  const pb::Job fused = WatchUntilFinal(*jobs, admin, mesh_job.id().value());
+  ASSERT_EQ(fused.state(), pb::JOB_STATE_SUCCEEDED)
+      << fused.last_error() << "\n" << testing::ReadTextFile(cluster.root() / "logs" / "worker.err");
+  for (const char* output : {"mesh", "mesh_glb", "summary"}) EXPECT_TRUE(fused.outputs().count(output)) << output;
+  EXPECT_EQ(fused.result_summary().fields().at("poses").string_value(), "the model's trajectory (job input)");
+  const fs::path mesh_path = cluster.root() / "mesh.ply";
+  ASSERT_TRUE(rpc::DownloadBlobToFile(*blobs, fused.outputs().at("mesh"), mesh_path, transfer).ok());
+  absl::StatusOr<TriangleMesh> mesh = ReadPly(mesh_path);
+  ASSERT_TRUE(mesh.ok()) << mesh.status();
+  absl::StatusOr<TriangleMesh> truth_mesh = ReadPly(capture / "groundtruth" / "scene.ply");
+  ASSERT_TRUE(truth_mesh.ok()) << truth_mesh.status();
+  absl::StatusOr<std::unique_ptr<RaycastScene>> truth_scene = RaycastScene::Create(*truth_mesh);
+  ASSERT_TRUE(truth_scene.ok()) << truth_scene.status();
+  absl::StatusOr<MeshMetrics> metrics =
+      ComputeMeshMetrics(TransformMesh(*mesh, errors->truth_from_estimate), *truth_mesh, **truth_scene);
+  ASSERT_TRUE(metrics.ok()) << metrics.status();
+  printf("fused mesh: %lld vertices, accuracy median %.4f m (mean %.4f), completeness %.3f\n",
+         static_cast<long long>(mesh->vertices.size()), metrics->accuracy_m.median, metrics->accuracy_m.mean,
+         metrics->completeness);
+  EXPECT_LT(metrics->accuracy_m.median, 0.01);
+  EXPECT_GT(metrics->completeness, 0.5);
 }
 
 }  // namespace

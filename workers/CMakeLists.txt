@@ -3,10 +3,10 @@
 #   a3d_worker_stages  the stage registry and the stages; core only, no gRPC
 #   a3d_worker_lib     the lease loop (gRPC), so tests can run it in-process
 add_library(a3d_worker_stages STATIC
-  stage.cc ingest_stage.cc build_model_stage.cc ingest_scan.cc ingest_recording.cc thumbnails.cc pipeline.cc)
+  stage.cc ingest_stage.cc build_model_stage.cc fuse_mesh_stage.cc ingest_scan.cc ingest_recording.cc thumbnails.cc pipeline.cc)
 target_include_directories(a3d_worker_stages PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(a3d_worker_stages
-  PUBLIC a3d_importers a3d_scan a3d_capture a3d_slam a3d_util nlohmann_json::nlohmann_json
+  PUBLIC a3d_importers a3d_scan a3d_capture a3d_slam a3d_fusion a3d_util nlohmann_json::nlohmann_json
   PRIVATE opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
 target_compile_options(a3d_worker_stages PRIVATE -Wall -Wextra -Wno-unused-parameter)
 
@@ -20,7 +20,7 @@ target_link_libraries(a3d-worker PRIVATE a3d_worker_lib CLI11::CLI11 fmt::fmt)
 
 # Stages on small generated scans and recordings (scan_testing.cc writes the scan images).
 a3d_test(NAME worker_stages_test
-  SOURCES ingest_stage_test.cc workers_testing.cc ${PROJECT_SOURCE_DIR}/core/scan/scan_testing.cc
+  SOURCES ingest_stage_test.cc fuse_mesh_stage_test.cc workers_testing.cc ${PROJECT_SOURCE_DIR}/core/scan/scan_testing.cc
   DEPS a3d_worker_stages opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
 
 # The lease loop against an in-process fake server (proto/rpc/fake_services.h).

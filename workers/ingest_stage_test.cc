@@ -237,7 +237,7 @@ TEST(Ingest, CancelStopsTheStage) {
 }
 
 TEST(Stages, RegistryAndUnknownStage) {
-  EXPECT_THAT(StageNames(), ElementsAre("ingest", "build-model"));
+  EXPECT_THAT(StageNames(), ElementsAre("ingest", "build-model", "fuse-mesh"));
   testing::TempDir dir;
   fs::create_directories(dir / "in");
   StageContext context;
@@ -292,7 +292,7 @@ TEST(BuildModelStage, RefusesARecording) {
   testing::TempDir dir;
   std::filesystem::create_directories(dir.path() / "in");
   std::filesystem::create_directories(dir.path() / "out");
-  StageContext context{dir.path() / "in", dir.path() / "out", nlohmann::json::object(), "recording", {}};
+  StageContext context{dir.path() / "in", dir.path() / "out", nlohmann::json::object(), "recording", {}, {}};
   const absl::Status status = RunStage("build-model", context).status();
   EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(std::string(status.message()), ::testing::HasSubstr("build-model works on a scan, not a recording"));

@@ -162,7 +162,18 @@ absl::StatusOr<StageResult> LeasedJob::DownloadAndRun(const fs::path& job_dir) {
                        Progress([this](double fraction, std::string_view message) {
                                   SetProgress(kDownloadShare + (1 - kDownloadShare - kUploadShare) * fraction, message);
                                 },
-                                [this] { return ShouldStop(); })};
+                                [this] { return ShouldStop(); }),
+                       {}};
+  // Other inputs are single files (fuse-mesh's "trajectory"), next to the input folder.
+  for (const auto& [name, blob] : job_.inputs()) {
+    if (name == "tree") continue;
+    const fs::path file = job_dir / "input_files" / name;
+    fs::create_directories(file.parent_path(), error);
+    if (error) return absl::InternalError(absl::StrCat(file.parent_path().string(), ": cannot create: ", error.message()));
+    absl::Status downloaded = rpc::DownloadBlobToFile(blobs_, blob, file, Transfer(0, kDownloadShare, "downloading inputs"));
+    if (!downloaded.ok()) return Annotate(downloaded, absl::StrCat("downloading input '", name, "'"));
+    context.input_files[name] = file;
+  }
   const StageRunner run = options_.run_stage ? options_.run_stage : [](const std::string& type, const StageContext& c) {
     return RunStage(type, c);
   };

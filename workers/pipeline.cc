@@ -30,6 +30,17 @@ std::vector<PipelineTask> BuildModelTasks(const CaptureFolder& capture, const fs
   return {{"build-model", "scan", "scan", capture.scan_dir, out_dir / "slam"}};
 }
 
+// The mesh of the scan, into OUT/mesh (a3d-eval scores OUT/mesh/mesh.ply), fused with the
+// model's poses when build-model succeeded, else with the scan's own trajectory.
+std::vector<PipelineTask> FuseMeshTasks(const CaptureFolder& capture, const fs::path& out_dir) {
+  if (capture.scan_dir.empty()) return {};
+  PipelineTask task{"fuse-mesh", "scan", "scan", capture.scan_dir, out_dir / "mesh"};
+  std::error_code error;
+  const fs::path model_trajectory = out_dir / "slam" / "trajectory.txt";
+  if (fs::exists(model_trajectory, error)) task.parameters["trajectory"] = fs::absolute(model_trajectory).string();
+  return {task};
+}
+
 absl::Status PrepareOutput(const fs::path& dir) {
   std::error_code error;
   if (fs::exists(dir, error) && !fs::is_empty(dir, error)) {
@@ -46,7 +57,7 @@ TaskOutcome RunTask(const PipelineTask& task, const Progress& progress) {
   const auto start = std::chrono::steady_clock::now();
   outcome.status = PrepareOutput(task.output_dir);
   if (outcome.status.ok()) {
-    StageContext context{task.input_dir, task.output_dir, task.parameters, task.subject_kind, progress};
+    StageContext context{task.input_dir, task.output_dir, task.parameters, task.subject_kind, progress, {}};
     absl::StatusOr<StageResult> result = RunStage(task.stage, context);
     outcome.status = result.status();
     if (result.ok()) outcome.result = *std::move(result);
@@ -85,10 +96,10 @@ absl::StatusOr<CaptureFolder> ReadCaptureFolder(const fs::path& data_dir) {
 }
 
 const std::vector<PipelineStep>& PipelineSteps() {
-  // Later stages append here, e.g. {"fuse-mesh", ...} writing OUT/mesh.
   static const std::vector<PipelineStep> steps = {
       {"ingest", IngestTasks},
       {"build-model", BuildModelTasks},
+      {"fuse-mesh", FuseMeshTasks},
   };
   return steps;
 }

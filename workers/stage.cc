@@ -7,6 +7,7 @@
 #include "absl/strings/str_join.h"
 #include "core/util/status.h"
 #include "workers/build_model_stage.h"
+#include "workers/fuse_mesh_stage.h"
 #include "workers/ingest_stage.h"
 
 namespace a3d::workers {
@@ -18,6 +19,8 @@ const std::vector<StageInfo>& Stages() {
       {"ingest", "validate and index an uploaded scan or ETG recording: summary.json and thumbnails", RunIngest},
       {"build-model", "RGB-D SLAM on a scan: keyframes, landmarks, retrieval index, trajectory, build report",
        RunBuildModel},
+      {"fuse-mesh", "dense textured mesh of a scan: block TSDF fusion with the model's poses, marching cubes; PLY + glTF",
+       RunFuseMesh},
   };
   return stages;
 }

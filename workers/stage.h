@@ -10,6 +10,7 @@
 
 #include <filesystem>
 #include <functional>
+#include <map>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -31,6 +32,9 @@ struct StageContext {
   // What the job is about, when known: "scan", "recording", "study"; empty: find out.
   std::string subject_kind;
   Progress progress;
+  // Single-file inputs besides the input folder (name -> local file), e.g. the model
+  // trajectory the server passes to fuse-mesh as input "trajectory".
+  std::map<std::string, std::filesystem::path> input_files;
 };
 
 struct StageResult {

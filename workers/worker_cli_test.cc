@@ -37,10 +37,14 @@ TEST(WorkerCli, RunAllRunOneAndRefusals) {
   EXPECT_THAT(all.out, ::testing::ContainsRegex("ingest +scan +ok .*RGB-D frames"));
   EXPECT_THAT(all.out, ::testing::ContainsRegex("ingest +recordings/P01 +ok .*video frames decoded"));
   EXPECT_THAT(all.out, ::testing::ContainsRegex("build-model +scan +ok .*frames tracked"));
-  EXPECT_THAT(all.out, HasSubstr("run all: 3 tasks over 2 stages, 3 succeeded, 0 failed"));
-  // Where a3d-eval looks for the SLAM trajectory, and the model beside it.
+  EXPECT_THAT(all.out, ::testing::ContainsRegex("fuse-mesh +scan +ok .*frames fused"));
+  EXPECT_THAT(all.out, HasSubstr("run all: 4 tasks over 3 stages, 4 succeeded, 0 failed"));
+  // Where a3d-eval looks for the SLAM trajectory and the mesh, and the model beside them.
   EXPECT_TRUE(fs::exists(out / "slam" / "trajectory.txt"));
   EXPECT_TRUE(fs::exists(out / "slam" / "model" / "model.json"));
+  EXPECT_TRUE(fs::exists(out / "mesh" / "mesh.ply"));
+  EXPECT_TRUE(fs::exists(out / "mesh" / "mesh.glb"));
+  EXPECT_EQ(ReadJson(out / "mesh" / "report.json")["poses"], (out / "slam" / "trajectory.txt").string());
   const json scan = ReadJson(out / "ingest/scan/summary.json");
   EXPECT_EQ(scan["kind"], "scan");
   EXPECT_EQ(scan["colour"]["files"]["present"], scan["colour"]["count"]);
@@ -82,7 +86,7 @@ TEST(WorkerCli, RunAllRunOneAndRefusals) {
                                                  testing::ShellQuote(dir / "broken-out")));
   EXPECT_EQ(broken.exit_code, 1);
   EXPECT_THAT(broken.out, ::testing::ContainsRegex("ingest +recordings/P01 +FAILED .*scene.mp4"));
-  EXPECT_THAT(broken.out, HasSubstr("2 succeeded, 1 failed"));  // ingest scan, build-model
+  EXPECT_THAT(broken.out, HasSubstr("3 succeeded, 1 failed"));  // ingest scan, build-model, fuse-mesh
   EXPECT_TRUE(fs::exists(dir / "broken-out/ingest/scan/summary.json"));
   EXPECT_FALSE(fs::exists(dir / "broken-out/ingest/recordings/P01"));
 

@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include <Eigen/Core>
@@ -65,10 +66,14 @@ struct TsdfStats {
   int64_t blocks = 0;           // allocated (resident + swapped out)
   int64_t resident_blocks = 0;
   int64_t swapped_out_blocks = 0;
-  int64_t blocks_written = 0;   // swap-outs so far
+  int64_t blocks_written = 0;   // swap files written so far (an unchanged block read back is dropped without one)
   int64_t blocks_read = 0;      // reloads so far
   int64_t resident_bytes = 0;   // voxel memory of the resident blocks
   int64_t peak_resident_bytes = 0;
+  // Most blocks one Integrate needed resident at once (band + visible blocks of the frame):
+  // the budget cannot hold resident bytes below this, so peak_resident_bytes <=
+  // max(memory_budget_bytes, peak_frame_blocks * block bytes).
+  int64_t peak_frame_blocks = 0;
 };
 
 struct MeshExtractionOptions {
@@ -91,7 +96,8 @@ class TsdfVolume {
   absl::Status Integrate(const features::DepthImage& depth, const RgbImage* rgb, const Camera& camera,
                          const Rigid3d& world_from_camera);
 
-  // Marching cubes over all blocks (swapped-out blocks are read back a few at a time): one
+  // Marching cubes over all blocks (swapped-out blocks are read back into a cache that holds
+  // about one slab of blocks of the (z, y, x) walk, without becoming resident): one
   // vertex per zero crossing of a voxel edge, shared by every cube around the edge, also
   // across block seams, so the surface has no cracks and no duplicated vertices. Vertex
   // colours are interpolated along the edge. Faces point out of the surface (towards the

@@ -18,7 +18,7 @@ namespace {
 // Stages the server knows how to queue; workers advertise which of them they run. Later
 // issues append here (and register the stage in workers/).
 const std::set<std::string>& KnownJobTypes() {
-  static const std::set<std::string> types = {"ingest", "build-model"};
+  static const std::set<std::string> types = {"ingest", "build-model", "fuse-mesh"};
   return types;
 }
 
@@ -225,6 +225,15 @@ absl::StatusOr<pb::Job> ServiceImpl::SubmitJob(const Principal& principal, const
   }
   if (request.type() == "build-model" && subject.subject_case() != pb::JobSubject::kScanId) {
     return absl::InvalidArgumentError("a build-model job works on a scan (set scanId)");
+  }
+  if (request.type() == "fuse-mesh") {
+    if (subject.subject_case() != pb::JobSubject::kScanId) {
+      return absl::InvalidArgumentError("a fuse-mesh job works on a scan (set scanId)");
+    }
+    // Fused with the scan's newest model's poses when there is one; else the worker uses the
+    // scan's own trajectory (and fails clearly when it has none).
+    A3D_ASSIGN_OR_RETURN(std::optional<pb::BlobRef> trajectory, NewestModelFile(subject.scan_id().value(), "trajectory"));
+    if (trajectory) inputs["trajectory"] = *trajectory;
   }
   A3D_RETURN_IF_ERROR(Authorize(principal, Action::kWriteAnalysis, study_id));
   std::vector<int64_t> deps;
@@ -479,6 +488,19 @@ absl::Status ServiceImpl::OnJobSucceeded(const pb::Job& job, const pb::CompleteJ
                        db_->Prepare(absl::StrCat("UPDATE ", table, " SET state = ?, invalid_reason = '', summary_json = ? WHERE id = ?")));
   update.Bind(1, static_cast<int64_t>(pb::CAPTURE_STATE_READY)).Bind(2, summary_json).Bind(3, subject_id);
   return update.Run();
+}
+
+absl::StatusOr<std::optional<pb::BlobRef>> ServiceImpl::NewestModelFile(int64_t scan_id, const std::string& file) {
+  A3D_ASSIGN_OR_RETURN(Statement query,
+                       db_->Prepare("SELECT model_json FROM models WHERE scan_id = ? ORDER BY id DESC LIMIT 1"));
+  query.Bind(1, scan_id);
+  A3D_ASSIGN_OR_RETURN(const bool found, query.Step());
+  if (!found) return std::optional<pb::BlobRef>();
+  pb::Model model;
+  A3D_RETURN_IF_ERROR(FromJson(query.ColumnText(0), &model, "model"));
+  const auto it = model.files().find(file);
+  if (it == model.files().end()) return std::optional<pb::BlobRef>();
+  return std::optional<pb::BlobRef>(it->second);
 }
 
 // A finished build-model job registers the scan's model with its files ("model" folder tree,

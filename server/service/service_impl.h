@@ -8,6 +8,7 @@
 #include <condition_variable>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include "server/service/service.h"
@@ -140,6 +141,8 @@ class ServiceImpl final : public Service {
   absl::Status ExpireLeases();
   absl::Status OnJobSucceeded(const pb::Job& job, const pb::CompleteJobRequest& request);
   absl::Status RecordModel(const pb::Job& job, const pb::CompleteJobRequest& request);
+  // The file `file` of the newest model of the scan, or nullopt when it has none.
+  absl::StatusOr<std::optional<pb::BlobRef>> NewestModelFile(int64_t scan_id, const std::string& file);
   absl::Status OnJobFailedFinally(const pb::Job& job, const std::string& error);
   void NotifyJobChange();
   void ReaperLoop();

@@ -1,0 +1,187 @@
+#include "workers/fuse_mesh_stage.h"
+
+#include <algorithm>
+#include <chrono>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "core/mesh/gltf_io.h"
+#include "core/mesh/ply_io.h"
+#include "core/scan/scan_reader.h"
+#include "core/scan/tum_format.h"
+#include "core/util/file_io.h"
+#include "core/util/status.h"
+
+namespace a3d::workers {
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+absl::StatusOr<double> DoubleParameter(const json& parameters, const std::string& key, double default_value) {
+  if (!parameters.contains(key)) return default_value;
+  const json& value = parameters[key];
+  double number = 0;
+  if (value.is_number()) {
+    number = value.get<double>();
+  } else if (!value.is_string() || !absl::SimpleAtod(value.get<std::string>(), &number)) {
+    return absl::InvalidArgumentError(absl::StrCat("parameter '", key, "' must be a number, got ", value.dump()));
+  }
+  if (!std::isfinite(number)) return absl::InvalidArgumentError(absl::StrCat("parameter '", key, "' must be finite"));
+  return number;
+}
+
+// The pose of each frame: the nearest pose in time, when within 10 ms (TUM association).
+std::vector<std::optional<Rigid3d>> PosesOfFrames(const RgbdScan& scan, const std::vector<TimedPose>& trajectory) {
+  constexpr int64_t kMaxDifferenceNs = 10'000'000;
+  std::vector<TimedPose> sorted = trajectory;
+  std::sort(sorted.begin(), sorted.end(), [](const TimedPose& a, const TimedPose& b) { return a.timestamp_ns < b.timestamp_ns; });
+  std::vector<std::optional<Rigid3d>> poses(scan.frames.size());
+  for (size_t i = 0; i < scan.frames.size(); ++i) {
+    const int64_t t = scan.frames[i].timestamp_ns;
+    auto after = std::lower_bound(sorted.begin(), sorted.end(), t,
+                                  [](const TimedPose& p, int64_t time) { return p.timestamp_ns < time; });
+    const TimedPose* best = nullptr;
+    if (after != sorted.end()) best = &*after;
+    if (after != sorted.begin() && (best == nullptr || t - (after - 1)->timestamp_ns < best->timestamp_ns - t)) {
+      best = &*(after - 1);
+    }
+    if (best != nullptr && std::abs(best->timestamp_ns - t) <= kMaxDifferenceNs) poses[i] = best->world_from_camera;
+  }
+  return poses;
+}
+
+struct PoseSource {
+  std::vector<TimedPose> trajectory;
+  std::string description;
+};
+
+absl::StatusOr<PoseSource> FindPoses(const StageContext& context, const FuseMeshParameters& parameters,
+                                     const RgbdScan& scan) {
+  if (const auto input = context.input_files.find("trajectory"); input != context.input_files.end()) {
+    A3D_ASSIGN_OR_RETURN(std::vector<TimedPose> trajectory, ReadTumTrajectory(input->second));
+    return PoseSource{std::move(trajectory), "the model's trajectory (job input)"};
+  }
+  if (!parameters.trajectory.empty()) {
+    fs::path path = parameters.trajectory;
+    if (path.is_relative()) path = context.input_dir / path;
+    A3D_ASSIGN_OR_RETURN(std::vector<TimedPose> trajectory, ReadTumTrajectory(path));
+    return PoseSource{std::move(trajectory), path.string()};
+  }
+  if (!scan.trajectory.empty()) return PoseSource{scan.trajectory, absl::StrCat("the scan's ", scan.trajectory_source)};
+  return absl::FailedPreconditionError(
+      "fuse-mesh needs camera poses: the scan has no trajectory; run build-model first (the server then passes its "
+      "trajectory) or give --param trajectory=FILE (TUM)");
+}
+
+}  // namespace
+
+absl::StatusOr<FuseMeshParameters> FuseMeshParametersFrom(const json& parameters) {
+  A3D_RETURN_IF_ERROR(CheckParameterKeys(parameters, {"voxel_size_m", "truncation_m", "max_depth_m", "memory_budget_mb",
+                                                      "min_component_faces", "frame_stride", "threads", "trajectory"}));
+  FuseMeshParameters out;
+  A3D_ASSIGN_OR_RETURN(out.tsdf.voxel_size_m, DoubleParameter(parameters, "voxel_size_m", 0.01));
+  A3D_ASSIGN_OR_RETURN(out.tsdf.truncation_m, DoubleParameter(parameters, "truncation_m", 4 * out.tsdf.voxel_size_m));
+  A3D_ASSIGN_OR_RETURN(out.tsdf.max_depth_m, DoubleParameter(parameters, "max_depth_m", out.tsdf.max_depth_m));
+  A3D_ASSIGN_OR_RETURN(const double budget_mb, DoubleParameter(parameters, "memory_budget_mb", 1024));
+  if (budget_mb < 0) return absl::InvalidArgumentError("parameter 'memory_budget_mb' must be >= 0 (0: unlimited)");
+  out.tsdf.memory_budget_bytes = static_cast<int64_t>(budget_mb * 1024 * 1024);
+  A3D_ASSIGN_OR_RETURN(const int64_t min_faces, IntParameter(parameters, "min_component_faces", 50));
+  A3D_ASSIGN_OR_RETURN(const int64_t stride, IntParameter(parameters, "frame_stride", 1));
+  A3D_ASSIGN_OR_RETURN(const int64_t threads, IntParameter(parameters, "threads", 2));
+  if (min_faces < 0) return absl::InvalidArgumentError("parameter 'min_component_faces' must be >= 0");
+  if (stride < 1 || stride > 1000) return absl::InvalidArgumentError("parameter 'frame_stride' must be in [1, 1000]");
+  if (threads < 1 || threads > 64) return absl::InvalidArgumentError("parameter 'threads' must be in [1, 64]");
+  out.extraction.min_component_faces = static_cast<int>(min_faces);
+  out.frame_stride = static_cast<int>(stride);
+  out.tsdf.threads = static_cast<int>(threads);
+  A3D_ASSIGN_OR_RETURN(out.trajectory, StringParameter(parameters, "trajectory", ""));
+  return out;
+}
+
+absl::StatusOr<StageResult> RunFuseMesh(const StageContext& context) {
+  A3D_ASSIGN_OR_RETURN(FuseMeshParameters parameters, FuseMeshParametersFrom(context.parameters));
+  if (!context.subject_kind.empty() && context.subject_kind != "scan") {
+    return absl::InvalidArgumentError(absl::StrCat("fuse-mesh works on a scan, not a ", context.subject_kind));
+  }
+  const auto start = Clock::now();
+  context.progress.Report(0.0, "reading the scan");
+  A3D_ASSIGN_OR_RETURN(const RgbdScan scan, ReadScan(context.input_dir));
+  A3D_ASSIGN_OR_RETURN(const PoseSource poses, FindPoses(context, parameters, scan));
+  const std::vector<std::optional<Rigid3d>> frame_poses = PosesOfFrames(scan, poses.trajectory);
+  std::vector<size_t> frames;
+  for (size_t i = 0; i < scan.frames.size(); i += parameters.frame_stride) {
+    if (frame_poses[i]) frames.push_back(i);
+  }
+  if (frames.empty()) {
+    return absl::FailedPreconditionError(absl::StrCat("no scan frame has a pose in ", poses.description,
+                                                      " (poses are matched to frames within 10 ms)"));
+  }
+  // Blocks over the budget swap to a scratch folder inside the output, removed at the end.
+  const fs::path swap_dir = context.output_dir / "swap";
+  if (parameters.tsdf.memory_budget_bytes > 0) parameters.tsdf.swap_dir = swap_dir;
+  A3D_ASSIGN_OR_RETURN(std::unique_ptr<fusion::TsdfVolume> volume, fusion::TsdfVolume::Create(parameters.tsdf));
+
+  double integrate_s = 0, read_s = 0;
+  for (size_t n = 0; n < frames.size(); ++n) {
+    const RgbdFrame& frame = scan.frames[frames[n]];
+    A3D_RETURN_IF_ERROR(context.progress.CheckCancelled("fuse-mesh"));
+    context.progress.Report(0.9 * static_cast<double>(n) / frames.size(),
+                            absl::StrFormat("integrating frame %d of %d", n + 1, frames.size()));
+    const auto read_start = Clock::now();
+    A3D_ASSIGN_OR_RETURN(const features::DepthImage depth,
+                         features::ReadDepthImage(scan.root / frame.depth_path, scan.depth_scale));
+    A3D_ASSIGN_OR_RETURN(const fusion::RgbImage rgb, fusion::ReadRgbImage(scan.root / frame.rgb_path));
+    const auto integrate_start = Clock::now();
+    read_s += std::chrono::duration<double>(integrate_start - read_start).count();
+    absl::Status integrated = volume->Integrate(depth, &rgb, scan.camera, *frame_poses[frames[n]]);
+    if (!integrated.ok()) return Annotate(integrated, absl::StrCat("integrating ", frame.depth_path));
+    integrate_s += std::chrono::duration<double>(Clock::now() - integrate_start).count();
+  }
+  context.progress.Report(0.9, "extracting the mesh");
+  const auto extract_start = Clock::now();
+  A3D_ASSIGN_OR_RETURN(const TriangleMesh mesh, volume->ExtractMesh(parameters.extraction));
+  const double extract_s = std::chrono::duration<double>(Clock::now() - extract_start).count();
+  if (mesh.faces.empty()) {
+    return absl::FailedPreconditionError(absl::StrCat("the fused volume holds no surface (", frames.size(),
+                                                      " frames integrated): check depth scale and poses"));
+  }
+  context.progress.Report(0.97, "writing the mesh");
+  A3D_RETURN_IF_ERROR(WritePly(mesh, context.output_dir / "mesh.ply"));
+  A3D_RETURN_IF_ERROR(WriteGlb(mesh, context.output_dir / "mesh.glb"));
+  std::error_code error;
+  fs::remove_all(swap_dir, error);
+
+  const fusion::TsdfStats stats = volume->stats();
+  json report = {{"frames", scan.frames.size()},
+                 {"frames_integrated", frames.size()},
+                 {"poses", poses.description},
+                 {"voxel_size_m", parameters.tsdf.voxel_size_m},
+                 {"truncation_m", parameters.tsdf.truncation_m},
+                 {"memory_budget_bytes", parameters.tsdf.memory_budget_bytes},
+                 {"blocks", stats.blocks},
+                 {"blocks_swapped_out", stats.blocks_written},
+                 {"blocks_reloaded", stats.blocks_read},
+                 {"peak_block_bytes", stats.peak_resident_bytes},
+                 {"vertices", mesh.vertices.size()},
+                 {"faces", mesh.faces.size()},
+                 {"timings_s",
+                  {{"read", read_s},
+                   {"integrate", integrate_s},
+                   {"extract", extract_s},
+                   {"total", std::chrono::duration<double>(Clock::now() - start).count()}}},
+                 {"integrate_ms_per_frame", 1000 * integrate_s / frames.size()}};
+  A3D_RETURN_IF_ERROR(WriteFileAtomically(context.output_dir / "report.json", report.dump(2) + "\n"));
+  StageResult result;
+  result.summary = report;
+  result.outputs = {{"mesh", "mesh.ply"}, {"mesh_glb", "mesh.glb"}, {"summary", "report.json"}};
+  result.headline = absl::StrFormat("%d of %d frames fused, %d vertices, %d faces, %d blocks (%d swapped out)",
+                                    frames.size(), scan.frames.size(), mesh.vertices.size(), mesh.faces.size(),
+                                    stats.blocks, stats.blocks_written);
+  return result;
+}
+
+}  // namespace a3d::workers
