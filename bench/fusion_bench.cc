@@ -29,6 +29,7 @@
 #include "core/fusion/tsdf_volume.h"
 #include "core/mesh/ply_io.h"
 #include "core/raycast/raycast_scene.h"
+#include "core/scan/association.h"
 #include "core/scan/scan_reader.h"
 #include "core/scan/tum_format.h"
 #include "core/util/logging.h"
@@ -53,14 +54,6 @@ double PeakRssMib() {
 
 json Summary(const a3d::SampleSummary& s) {
   return {{"mean", s.mean}, {"median", s.median}, {"rms", s.rms}, {"max", s.max}, {"count", s.count}};
-}
-
-// The pose of a frame: a pose within 10 ms (the scan's trajectory is per frame already).
-std::optional<a3d::Rigid3d> PoseAt(const std::vector<a3d::TimedPose>& trajectory, int64_t timestamp_ns) {
-  auto it = std::lower_bound(trajectory.begin(), trajectory.end(), timestamp_ns - 10'000'000,
-                             [](const a3d::TimedPose& p, int64_t t) { return p.timestamp_ns < t; });
-  if (it != trajectory.end() && std::abs(it->timestamp_ns - timestamp_ns) <= 10'000'000) return it->world_from_camera;
-  return std::nullopt;
 }
 
 int Fail(const absl::Status& status) {
@@ -100,9 +93,8 @@ int main(int argc, char** argv) {
     if (!read.ok()) return Fail(read.status());
     trajectory = *read;
   }
-  std::sort(trajectory.begin(), trajectory.end(),
-            [](const a3d::TimedPose& a, const a3d::TimedPose& b) { return a.timestamp_ns < b.timestamp_ns; });
   if (trajectory.empty()) return Fail(absl::FailedPreconditionError("no poses: give --trajectory"));
+  const std::vector<std::optional<a3d::Rigid3d>> poses = a3d::PosesOfFrames(scan->frames, trajectory, 10'000'000);
   const std::string swap_dir = (std::filesystem::temp_directory_path() / ("a3d_fusion_bench_" + std::to_string(getpid()))).string();
   options.memory_budget_bytes = static_cast<int64_t>(budget_mb * 1024 * 1024);
   if (options.memory_budget_bytes > 0) options.swap_dir = swap_dir;
@@ -114,7 +106,7 @@ int main(int argc, char** argv) {
   for (size_t i = 0; i < scan->frames.size(); i += frame_stride) {
     if (max_frames > 0 && static_cast<int>(integrate_ms.size()) >= max_frames) break;
     const a3d::RgbdFrame& frame = scan->frames[i];
-    const std::optional<a3d::Rigid3d> pose = PoseAt(trajectory, frame.timestamp_ns);
+    const std::optional<a3d::Rigid3d>& pose = poses[i];
     if (!pose) continue;
     const auto read_start = Clock::now();
     absl::StatusOr<a3d::features::DepthImage> depth =

@@ -8,6 +8,7 @@
 #include "absl/strings/str_format.h"
 #include "core/mesh/gltf_io.h"
 #include "core/mesh/ply_io.h"
+#include "core/scan/association.h"
 #include "core/scan/scan_reader.h"
 #include "core/scan/tum_format.h"
 #include "core/util/file_io.h"
@@ -21,6 +22,8 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+constexpr int64_t kMaxPoseDifferenceNs = 10'000'000;  // a frame takes a pose within 10 ms (TUM)
+
 absl::StatusOr<double> DoubleParameter(const json& parameters, const std::string& key, double default_value) {
   if (!parameters.contains(key)) return default_value;
   const json& value = parameters[key];
@@ -32,26 +35,6 @@ absl::StatusOr<double> DoubleParameter(const json& parameters, const std::string
   }
   if (!std::isfinite(number)) return absl::InvalidArgumentError(absl::StrCat("parameter '", key, "' must be finite"));
   return number;
-}
-
-// The pose of each frame: the nearest pose in time, when within 10 ms (TUM association).
-std::vector<std::optional<Rigid3d>> PosesOfFrames(const RgbdScan& scan, const std::vector<TimedPose>& trajectory) {
-  constexpr int64_t kMaxDifferenceNs = 10'000'000;
-  std::vector<TimedPose> sorted = trajectory;
-  std::sort(sorted.begin(), sorted.end(), [](const TimedPose& a, const TimedPose& b) { return a.timestamp_ns < b.timestamp_ns; });
-  std::vector<std::optional<Rigid3d>> poses(scan.frames.size());
-  for (size_t i = 0; i < scan.frames.size(); ++i) {
-    const int64_t t = scan.frames[i].timestamp_ns;
-    auto after = std::lower_bound(sorted.begin(), sorted.end(), t,
-                                  [](const TimedPose& p, int64_t time) { return p.timestamp_ns < time; });
-    const TimedPose* best = nullptr;
-    if (after != sorted.end()) best = &*after;
-    if (after != sorted.begin() && (best == nullptr || t - (after - 1)->timestamp_ns < best->timestamp_ns - t)) {
-      best = &*(after - 1);
-    }
-    if (best != nullptr && std::abs(best->timestamp_ns - t) <= kMaxDifferenceNs) poses[i] = best->world_from_camera;
-  }
-  return poses;
 }
 
 struct PoseSource {
@@ -111,7 +94,7 @@ absl::StatusOr<StageResult> RunFuseMesh(const StageContext& context) {
   context.progress.Report(0.0, "reading the scan");
   A3D_ASSIGN_OR_RETURN(const RgbdScan scan, ReadScan(context.input_dir));
   A3D_ASSIGN_OR_RETURN(const PoseSource poses, FindPoses(context, parameters, scan));
-  const std::vector<std::optional<Rigid3d>> frame_poses = PosesOfFrames(scan, poses.trajectory);
+  const std::vector<std::optional<Rigid3d>> frame_poses = PosesOfFrames(scan.frames, poses.trajectory, kMaxPoseDifferenceNs);
   std::vector<size_t> frames;
   for (size_t i = 0; i < scan.frames.size(); i += parameters.frame_stride) {
     if (frame_poses[i]) frames.push_back(i);

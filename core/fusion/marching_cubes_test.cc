@@ -215,33 +215,30 @@ TEST(TsdfVolumeMeshTest, SphereFromAllAroundIsClosedWithoutDuplicates) {
   EXPECT_GT(check.outward_fraction, 0.99);
 }
 
-TEST(TsdfVolumeMeshTest, NegativeFocalLengthYOfIclIsHandled) {
-  const Eigen::Vector3d centre(0.0, 0.0, 0.0);
-  const Camera icl = Camera::Pinhole(320, 240, 280, -280, 159.5, 119.5);
-  std::unique_ptr<TsdfVolume> volume = IntegrateSphere(icl, 20, centre, 0.3);
-  absl::StatusOr<TriangleMesh> mesh = volume->ExtractMesh();
-  ASSERT_TRUE(mesh.ok());
-  EXPECT_EQ(testing::CountBoundaryEdges(*mesh), 0);
-  const SphereCheck check = CheckSphere(*mesh, centre, 0.3);
-  EXPECT_LT(check.max_radial_error_m, 0.5 * 0.01);
-  EXPECT_LT(check.p99_radial_error_m, 0.3 * 0.01);
-  EXPECT_GT(check.outward_fraction, 0.99);
-}
-
-TEST(TsdfVolumeMeshTest, DistortedCameraUsesItsProjection) {
-  Camera camera = testing::SmallCamera(140);
-  camera.model = CameraModelType::kOpenCvRadTan;
-  camera.distortion = {-0.2, 0.05, 0.001, -0.001};
+// The sphere fused by `camera` from all round: closed, on the sphere within the given
+// errors (in 1 cm voxels), faces outward.
+void ExpectClosedSphere(const Camera& camera, double max_error_voxels, double p99_error_voxels) {
   const Eigen::Vector3d centre(0.0, 0.0, 0.0);
   std::unique_ptr<TsdfVolume> volume = IntegrateSphere(camera, 20, centre, 0.3);
   absl::StatusOr<TriangleMesh> mesh = volume->ExtractMesh();
   ASSERT_TRUE(mesh.ok());
   EXPECT_EQ(testing::CountBoundaryEdges(*mesh), 0);
   const SphereCheck check = CheckSphere(*mesh, centre, 0.3);
-  // Quantisation by the nearest pixel leaves a few grazing-view vertices a little further.
-  EXPECT_LT(check.max_radial_error_m, 0.7 * 0.01);
-  EXPECT_LT(check.p99_radial_error_m, 0.4 * 0.01);
+  EXPECT_LT(check.max_radial_error_m, max_error_voxels * 0.01);
+  EXPECT_LT(check.p99_radial_error_m, p99_error_voxels * 0.01);
   EXPECT_GT(check.outward_fraction, 0.99);
+}
+
+TEST(TsdfVolumeMeshTest, NegativeFocalLengthYOfIclIsHandled) {
+  ExpectClosedSphere(Camera::Pinhole(320, 240, 280, -280, 159.5, 119.5), 0.5, 0.3);
+}
+
+TEST(TsdfVolumeMeshTest, DistortedCameraUsesItsProjection) {
+  Camera camera = testing::SmallCamera(140);
+  camera.model = CameraModelType::kOpenCvRadTan;
+  camera.distortion = {-0.2, 0.05, 0.001, -0.001};
+  // Quantisation by the nearest pixel leaves a few grazing-view vertices a little further.
+  ExpectClosedSphere(camera, 0.7, 0.4);
 }
 
 TEST(TsdfVolumeMeshTest, ExtractionFromSwappedOutBlocksIsTheSame) {

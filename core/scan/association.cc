@@ -48,4 +48,24 @@ int64_t CountUnusedDepth(const std::vector<RgbdFrame>& frames, size_t depth_coun
   return static_cast<int64_t>(std::count(used.begin(), used.end(), false));
 }
 
+std::vector<std::optional<Rigid3d>> PosesOfFrames(const std::vector<RgbdFrame>& frames,
+                                                  std::vector<TimedPose> trajectory,
+                                                  int64_t max_difference_ns) {
+  std::sort(trajectory.begin(), trajectory.end(),
+            [](const TimedPose& a, const TimedPose& b) { return a.timestamp_ns < b.timestamp_ns; });
+  std::vector<std::optional<Rigid3d>> poses(frames.size());
+  if (trajectory.empty()) return poses;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const int64_t t = frames[i].timestamp_ns;
+    const auto after = std::lower_bound(trajectory.begin(), trajectory.end(), t,
+                                        [](const TimedPose& p, int64_t time) { return p.timestamp_ns < time; });
+    auto nearest = after;
+    if (after == trajectory.end() || (after != trajectory.begin() && t - (after - 1)->timestamp_ns <= after->timestamp_ns - t)) {
+      nearest = after - 1;
+    }
+    if (std::llabs(nearest->timestamp_ns - t) <= max_difference_ns) poses[i] = nearest->world_from_camera;
+  }
+  return poses;
+}
+
 }  // namespace a3d

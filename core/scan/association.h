@@ -9,6 +9,7 @@
 // depth for that colour image anyway.
 
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include "core/scan/scan.h"
@@ -26,5 +27,11 @@ std::vector<RgbdFrame> AssociateNearest(const std::vector<TimedFile>& rgb,
 
 // Depth images that no frame uses.
 int64_t CountUnusedDepth(const std::vector<RgbdFrame>& frames, size_t depth_count);
+
+// A pose for each frame: the pose of `trajectory` (any order) nearest in time to the frame,
+// when within `max_difference_ns` (TUM: 10 ms); nullopt otherwise (e.g. a frame SLAM lost).
+std::vector<std::optional<Rigid3d>> PosesOfFrames(const std::vector<RgbdFrame>& frames,
+                                                  std::vector<TimedPose> trajectory,
+                                                  int64_t max_difference_ns);
 
 }  // namespace a3d

@@ -70,3 +70,27 @@ TEST(AssociateNearestTest, EmptyInputsGiveNoFrames) {
 
 }  // namespace
 }  // namespace a3d
+
+namespace a3d {
+namespace {
+
+TEST(PosesOfFramesTest, NearestPoseWithinToleranceInAnyOrder) {
+  std::vector<RgbdFrame> frames(4);
+  for (int i = 0; i < 4; ++i) frames[i].timestamp_ns = 1'000'000'000LL + i * 33'000'000LL;
+  auto at = [](int64_t t, double x) { return TimedPose{t, Rigid3d(Eigen::Quaterniond::Identity(), {x, 0, 0})}; };
+  // Unsorted; frame 1 (1033 ms) has poses 3 ms before and 5 ms after it, frame 2 (1066 ms)
+  // a tie 4 ms either side (the earlier wins), frame 3 (1099 ms) none within 10 ms.
+  const std::vector<TimedPose> trajectory = {at(1'038'000'000, 2), at(1'000'000'000, 0), at(1'030'000'000, 1),
+                                             at(1'070'000'000, 4), at(1'062'000'000, 3), at(1'111'000'000, 9)};
+  const std::vector<std::optional<Rigid3d>> poses = PosesOfFrames(frames, trajectory, 10'000'000);
+  ASSERT_EQ(poses.size(), 4u);
+  ASSERT_TRUE(poses[0] && poses[1] && poses[2]);
+  EXPECT_EQ(poses[0]->translation.x(), 0);
+  EXPECT_EQ(poses[1]->translation.x(), 1);
+  EXPECT_EQ(poses[2]->translation.x(), 3);
+  EXPECT_FALSE(poses[3]) << "the nearest pose is 12 ms away";
+  EXPECT_TRUE(PosesOfFrames(frames, {}, 10'000'000)[0] == std::nullopt);
+}
+
+}  // namespace
+}  // namespace a3d

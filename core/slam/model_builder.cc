@@ -454,13 +454,13 @@ std::optional<Relocalization> Builder::Relocalize(const DecodedFrame& frame, con
     return a.match.inliers < b.match.inliers;
   });
   for (const Relocalization& other : accepted) {
+    const double apart_m = TranslationDistance(other.match.world_from_camera, best->match.world_from_camera);
     const bool elsewhere =
-        TranslationDistance(other.match.world_from_camera, best->match.world_from_camera) > options_.relocalization_ambiguity_m ||
+        apart_m > options_.relocalization_ambiguity_m ||
         RotationDistanceDeg(other.match.world_from_camera, best->match.world_from_camera) > options_.relocalization_ambiguity_deg;
     if (elsewhere && other.match.inliers >= options_.relocalization_ambiguity_ratio * best->match.inliers) {
       A3D_LOG_DEBUG("model builder: frame {}: ambiguous relocalization: keyframes {} ({} inliers) and {} ({}) place the camera {:.2f} m apart",
-                    frame.frame_index, best->keyframe, best->match.inliers, other.keyframe, other.match.inliers,
-                    TranslationDistance(other.match.world_from_camera, best->match.world_from_camera));
+                    frame.frame_index, best->keyframe, best->match.inliers, other.keyframe, other.match.inliers, apart_m);
       return std::nullopt;
     }
   }

@@ -37,13 +37,17 @@ absl::StatusOr<sim::SimConfig> RevisitConfig() {
   return config;
 }
 
+// Renders the revisit capture into `data` and reads its scan.
+absl::StatusOr<RgbdScan> GenerateRevisitScan(const std::filesystem::path& data) {
+  A3D_ASSIGN_OR_RETURN(const sim::SimConfig config, RevisitConfig());
+  A3D_RETURN_IF_ERROR(sim::GenerateCapture(config, data, {}, {}));
+  return ReadScan(data / "scan");
+}
+
 TEST(ModelBuilderTest, TracksARevisitingScanClosesTheLoopAndSavesTheModel) {
   testing::TempDir temp;
-  absl::StatusOr<sim::SimConfig> config = RevisitConfig();
-  ASSERT_TRUE(config.ok()) << config.status();
   const std::filesystem::path data = temp.path() / "sim";
-  ASSERT_TRUE(sim::GenerateCapture(*config, data, {}, {}).ok());
-  absl::StatusOr<RgbdScan> scan = ReadScan(data / "scan");
+  absl::StatusOr<RgbdScan> scan = GenerateRevisitScan(data);
   ASSERT_TRUE(scan.ok()) << scan.status();
 
   ModelBuilderOptions options;
@@ -92,11 +96,8 @@ TEST(ModelBuilderTest, TracksARevisitingScanClosesTheLoopAndSavesTheModel) {
 // pass, where it really is (the poses after the gap agree with the truth like the others).
 TEST(ModelBuilderTest, RelocalizesAfterABlackout) {
   testing::TempDir temp;
-  absl::StatusOr<sim::SimConfig> config = RevisitConfig();
-  ASSERT_TRUE(config.ok()) << config.status();
   const std::filesystem::path data = temp.path() / "sim";
-  ASSERT_TRUE(sim::GenerateCapture(*config, data, {}, {}).ok());
-  absl::StatusOr<RgbdScan> scan = ReadScan(data / "scan");
+  absl::StatusOr<RgbdScan> scan = GenerateRevisitScan(data);
   ASSERT_TRUE(scan.ok()) << scan.status();
   const int frames = static_cast<int>(scan->frames.size());
   const int blank_first = frames * 3 / 4, blank_count = 12;
