@@ -45,6 +45,18 @@ int main(int argc, char** argv) {
   app.add_option("--completeness-threshold-m", options.mesh.completeness_threshold_m,
                  "A true sample within this distance of the reconstruction is covered")
       ->capture_default_str();
+  std::string completeness_surface = "observed";
+  app.add_option("--completeness-surface", completeness_surface,
+                 "Reference of mesh completeness: 'observed' (the true surface the scan's depth "
+                 "sensor returned, from the true scan poses) or 'visible-faces' (scene.ply's face flags)")
+      ->check(CLI::IsMember({"observed", "visible-faces"}))
+      ->capture_default_str();
+  app.add_option("--observed-frame-stride", options.observed_surface.frame_stride,
+                 "Every n-th true scan pose is cast for the observed surface")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--mesh-uncovered-out", options.uncovered_samples_ply,
+                 "Write the true-surface samples the mesh misses to this PLY (points)");
   app.add_option("--roi2d-min-iou", options.roi2d.min_iou,
                  "IoU from which a 2D detection is a true positive")->capture_default_str();
   try {
@@ -56,6 +68,7 @@ int main(int argc, char** argv) {
     return app.exit(error) == 0 ? 0 : 2;
   }
   options.align_to_slam_trajectory = !no_align;
+  options.completeness_on_observed_surface = completeness_surface == "observed";
 
   if (write->count() > 0) {
     const absl::Status status = a3d::WriteGroundTruthResults(data_dir, write_truth_dir);

@@ -64,11 +64,14 @@ absl::StatusOr<PoseSource> FindPoses(const StageContext& context, const FuseMesh
 
 absl::StatusOr<FuseMeshParameters> FuseMeshParametersFrom(const json& parameters) {
   A3D_RETURN_IF_ERROR(CheckParameterKeys(parameters, {"voxel_size_m", "truncation_m", "max_depth_m", "memory_budget_mb",
-                                                      "min_component_faces", "frame_stride", "threads", "trajectory"}));
+                                                      "min_component_faces", "frame_stride", "threads", "trajectory",
+                                                      "depth_noise_weighting"}));
   FuseMeshParameters out;
   A3D_ASSIGN_OR_RETURN(out.tsdf.voxel_size_m, DoubleParameter(parameters, "voxel_size_m", 0.01));
   A3D_ASSIGN_OR_RETURN(out.tsdf.truncation_m, DoubleParameter(parameters, "truncation_m", 4 * out.tsdf.voxel_size_m));
   A3D_ASSIGN_OR_RETURN(out.tsdf.max_depth_m, DoubleParameter(parameters, "max_depth_m", out.tsdf.max_depth_m));
+  A3D_ASSIGN_OR_RETURN(out.tsdf.depth_noise_weighting,
+                       BoolParameter(parameters, "depth_noise_weighting", out.tsdf.depth_noise_weighting));
   A3D_ASSIGN_OR_RETURN(const double budget_mb, DoubleParameter(parameters, "memory_budget_mb", 1024));
   if (budget_mb < 0) return absl::InvalidArgumentError("parameter 'memory_budget_mb' must be >= 0 (0: unlimited)");
   out.tsdf.memory_budget_bytes = static_cast<int64_t>(budget_mb * 1024 * 1024);

@@ -10,6 +10,8 @@ namespace fs = std::filesystem;
 
 GroundTruthPaths::GroundTruthPaths(const fs::path& data_dir)
     : dir(data_dir / "groundtruth"),
+      sim_config_json(data_dir / "config.json"),
+      scan_camera_json(data_dir / "scan" / "camera.json"),
       scene_ply(dir / "scene.ply"),
       rois_json(dir / "rois.json"),
       scan_trajectory(dir / "scan_trajectory.txt"),

@@ -14,6 +14,8 @@ struct GroundTruthPaths {
   explicit GroundTruthPaths(const std::filesystem::path& data_dir);
 
   std::filesystem::path dir;  // D/groundtruth
+  std::filesystem::path sim_config_json;   // D/config.json (a3d-sim's options)
+  std::filesystem::path scan_camera_json;  // D/scan/camera.json
   std::filesystem::path scene_ply;
   std::filesystem::path rois_json;
   std::filesystem::path scan_trajectory;

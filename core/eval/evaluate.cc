@@ -15,7 +15,9 @@
 #include "core/eval/result_tables.h"
 #include "core/eval/roi3d_metrics.h"
 #include "core/mesh/ply_io.h"
+#include "core/scan/camera_json.h"
 #include "core/scan/tum_format.h"
+#include "core/util/file_io.h"
 #include "core/util/status.h"
 
 namespace a3d {
@@ -56,7 +58,7 @@ class ParticipantFiles {
 class Evaluator {
  public:
   Evaluator(const fs::path& data_dir, const fs::path& results_dir, const EvaluationOptions& options)
-      : truth_(data_dir), results_(results_dir), options_(options) {}
+      : data_dir_(data_dir), truth_(data_dir), results_(results_dir), options_(options) {}
 
   absl::StatusOr<Json> Run() {
     A3D_RETURN_IF_ERROR(options_.Validate());
@@ -122,10 +124,29 @@ class Evaluator {
     A3D_ASSIGN_OR_RETURN(const TriangleMesh* mesh, ResultMesh());
     if (mesh == nullptr) return absl::OkStatus();
     A3D_ASSIGN_OR_RETURN(const TrueScene* truth, Truth());
-    absl::StatusOr<MeshMetrics> metrics =
-        ComputeMeshMetrics(*mesh, truth->mesh, *truth->raycast, options_.mesh);
+    std::optional<ObservedSurface> observed;
+    if (options_.completeness_on_observed_surface && Exists(truth_.scan_trajectory) &&
+        Exists(truth_.scan_camera_json)) {
+      A3D_ASSIGN_OR_RETURN(observed, ScanObservedSurface(data_dir_, *truth->raycast, options_.observed_surface));
+    }
+    MeshMetricsOptions mesh_options = options_.mesh;
+    mesh_options.keep_uncovered_samples = !options_.uncovered_samples_ply.empty();
+    absl::StatusOr<MeshMetrics> metrics = ComputeMeshMetrics(
+        *mesh, truth->mesh, *truth->raycast, mesh_options, observed ? &*observed : nullptr);
     if (!metrics.ok()) return Annotate(metrics.status(), results_.mesh_ply.string());
-    output_["mesh"] = ToJson(*metrics);
+    if (mesh_options.keep_uncovered_samples) {
+      TriangleMesh points;
+      points.vertices = std::move(metrics->uncovered_samples_world);
+      A3D_RETURN_IF_ERROR(WritePly(points, options_.uncovered_samples_ply));
+    }
+    Json json = ToJson(*metrics);
+    if (observed) {
+      json["observed_surface"] = {{"frames_cast", observed->frames_cast()},
+                                  {"depth_returns", observed->depth_returns()},
+                                  {"marked_cells", observed->marked_cells()},
+                                  {"cell_size_m", observed->cell_size_m()}};
+    }
+    output_["mesh"] = std::move(json);
     return absl::OkStatus();
   }
 
@@ -262,6 +283,7 @@ class Evaluator {
     return absl::OkStatus();
   }
 
+  fs::path data_dir_;
   GroundTruthPaths truth_;
   ResultPaths results_;
   EvaluationOptions options_;
@@ -278,7 +300,50 @@ class Evaluator {
 absl::Status EvaluationOptions::Validate() const {
   A3D_RETURN_IF_ERROR(trajectory.Validate());
   A3D_RETURN_IF_ERROR(mesh.Validate());
+  A3D_RETURN_IF_ERROR(observed_surface.Validate());
   return roi2d.Validate();
+}
+
+namespace {
+
+// The sensor keys of config.json's "depth" section that exist, into `options`.
+absl::Status ReadSensorRange(const fs::path& config_json, ObservedSurfaceOptions* options) {
+  A3D_ASSIGN_OR_RETURN(const std::string text, ReadFileToString(config_json));
+  const Json config = Json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (config.is_discarded() || !config.is_object()) {
+    return absl::InvalidArgumentError(absl::StrCat(config_json.string(), ": not a JSON object"));
+  }
+  const auto depth = config.find("depth");
+  if (depth == config.end()) return absl::OkStatus();
+  for (auto [key, value] : {std::pair<const char*, double*>{"min_range_m", &options->min_range_m},
+                            {"max_range_m", &options->max_range_m},
+                            {"grazing_cos_min", &options->grazing_cos_min}}) {
+    const auto item = depth->find(key);
+    if (item == depth->end()) continue;
+    if (!item->is_number()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(config_json.string(), ": depth.", key, " must be a number, found ", item->dump()));
+    }
+    *value = item->get<double>();
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<ObservedSurface> ScanObservedSurface(const fs::path& data_dir, const RaycastScene& truth_scene,
+                                                    ObservedSurfaceOptions options) {
+  const GroundTruthPaths truth(data_dir);
+  if (Exists(truth.sim_config_json)) A3D_RETURN_IF_ERROR(ReadSensorRange(truth.sim_config_json, &options));
+  A3D_ASSIGN_OR_RETURN(const ScanCameraConfig camera, ReadCameraJson(truth.scan_camera_json));
+  A3D_ASSIGN_OR_RETURN(const std::vector<TimedPose> trajectory, ReadTumTrajectory(truth.scan_trajectory));
+  std::vector<Rigid3d> world_from_camera;
+  world_from_camera.reserve(trajectory.size());
+  for (const TimedPose& pose : trajectory) world_from_camera.push_back(pose.world_from_camera);
+  absl::StatusOr<ObservedSurface> observed =
+      ObservedSurface::FromScan(truth_scene, camera.camera, world_from_camera, options);
+  if (!observed.ok()) return Annotate(observed.status(), truth.scan_trajectory.string());
+  return observed;
 }
 
 absl::StatusOr<nlohmann::json> EvaluateResults(const fs::path& data_dir, const fs::path& results_dir,

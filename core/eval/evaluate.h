@@ -12,6 +12,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "core/eval/mesh_metrics.h"
+#include "core/eval/observed_surface.h"
 #include "core/eval/roi2d_metrics.h"
 #include "core/eval/trajectory_metrics.h"
 
@@ -25,6 +26,13 @@ struct EvaluationOptions {
   // be in the true world frame already.
   bool align_to_slam_trajectory = true;
   MeshMetricsOptions mesh;
+  // Completeness is measured on the true surface the scan measured (ScanObservedSurface)
+  // when D has the scan's true trajectory and camera; false, or without them, on the faces
+  // flagged visible in scene.ply.
+  bool completeness_on_observed_surface = true;
+  ObservedSurfaceOptions observed_surface;
+  // When set, the true-surface samples the mesh does not cover are written here (PLY points).
+  std::filesystem::path uncovered_samples_ply;
   Roi2dOptions roi2d;
   absl::Status Validate() const;
 };
@@ -35,6 +43,14 @@ struct EvaluationOptions {
 absl::StatusOr<nlohmann::json> EvaluateResults(const std::filesystem::path& data_dir,
                                                const std::filesystem::path& results_dir,
                                                const EvaluationOptions& options = {});
+
+// The part of D's true scene its scan measured: the frames of
+// D/groundtruth/scan_trajectory.txt through the camera of D/scan/camera.json, with the depth
+// range and grazing limit of D/config.json's "depth" section replacing those of `options`
+// (when the file or keys are absent, `options` stands). `truth_scene` holds scene.ply.
+absl::StatusOr<ObservedSurface> ScanObservedSurface(const std::filesystem::path& data_dir,
+                                                    const RaycastScene& truth_scene,
+                                                    ObservedSurfaceOptions options = {});
 
 // Writes D's ground truth into `results_dir` in the results layout: slam trajectory = true
 // scan trajectory, mesh = scene.ply, localization = true ETG camera trajectories, gaze hits

@@ -1,5 +1,7 @@
 #include "core/eval/mesh_metrics.h"
 
+#include <algorithm>
+
 #include "absl/strings/str_cat.h"
 #include "core/util/status.h"
 
@@ -14,6 +16,18 @@ TriangleMesh VisibleSurface(const TriangleMesh& mesh) {
     if (mesh.face_visible.empty() || mesh.face_visible[f] != 0) visible.faces.push_back(mesh.faces[f]);
   }
   return visible;
+}
+
+// Samples of all of `truth` that `observed` holds; `area_m2` = their share of the area.
+std::vector<Eigen::Vector3f> ObservedSamples(const TriangleMesh& truth, const ObservedSurface& observed,
+                                             const MeshMetricsOptions& options, double* area_m2) {
+  std::vector<Eigen::Vector3f> samples = SampleSurface(truth, options.sample_spacing_m, options.seed, nullptr);
+  const size_t all_samples = samples.size();
+  samples.erase(std::remove_if(samples.begin(), samples.end(),
+                               [&](const Eigen::Vector3f& p_world) { return !observed.Observed(p_world); }),
+                samples.end());
+  *area_m2 = all_samples == 0 ? 0.0 : SurfaceArea(truth) * samples.size() / all_samples;
+  return samples;
 }
 
 SampleSummary AccuracyM(const TriangleMesh& reconstructed, const RaycastScene& truth_scene) {
@@ -50,7 +64,8 @@ TriangleMesh TransformMesh(const TriangleMesh& mesh, const SimilarityTransform& 
 absl::StatusOr<MeshMetrics> ComputeMeshMetrics(const TriangleMesh& reconstructed,
                                                const TriangleMesh& truth,
                                                const RaycastScene& truth_scene,
-                                               const MeshMetricsOptions& options) {
+                                               const MeshMetricsOptions& options,
+                                               const ObservedSurface* observed) {
   A3D_RETURN_IF_ERROR(options.Validate());
   A3D_RETURN_IF_ERROR(Annotate(ValidateMesh(reconstructed), "reconstructed mesh"));
   MeshMetrics metrics;
@@ -58,15 +73,24 @@ absl::StatusOr<MeshMetrics> ComputeMeshMetrics(const TriangleMesh& reconstructed
   metrics.reconstructed_faces = static_cast<int64_t>(reconstructed.faces.size());
   if (truth_scene.num_faces() > 0) metrics.accuracy_m = AccuracyM(reconstructed, truth_scene);
 
-  const TriangleMesh visible = VisibleSurface(truth);
-  metrics.visible_area_m2 = SurfaceArea(visible);
-  const std::vector<Eigen::Vector3f> samples =
-      SampleSurface(visible, options.sample_spacing_m, options.seed, nullptr);
+  std::vector<Eigen::Vector3f> samples;
+  if (observed == nullptr) {
+    const TriangleMesh visible = VisibleSurface(truth);
+    metrics.reference_area_m2 = SurfaceArea(visible);
+    samples = SampleSurface(visible, options.sample_spacing_m, options.seed, nullptr);
+  } else {
+    metrics.reference_surface = "scan-observed";
+    samples = ObservedSamples(truth, *observed, options, &metrics.reference_area_m2);
+  }
   A3D_ASSIGN_OR_RETURN(const std::unique_ptr<RaycastScene> reconstructed_scene,
                        RaycastScene::Create(reconstructed));
   const float threshold_m = static_cast<float>(options.completeness_threshold_m);
   for (const Eigen::Vector3f& p_world : samples) {
-    if (reconstructed_scene->Closest(p_world, threshold_m).found()) ++metrics.completeness_covered;
+    if (reconstructed_scene->Closest(p_world, threshold_m).found()) {
+      ++metrics.completeness_covered;
+    } else if (options.keep_uncovered_samples) {
+      metrics.uncovered_samples_world.push_back(p_world);
+    }
   }
   metrics.completeness_samples = static_cast<int64_t>(samples.size());
   if (!samples.empty()) {

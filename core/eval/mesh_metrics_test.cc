@@ -18,7 +18,7 @@ TEST(MeshMetricsTest, TruthAgainstItselfIsExactAndComplete) {
   EXPECT_LT(metrics.accuracy_m.max, 1e-6);
   EXPECT_DOUBLE_EQ(metrics.completeness, 1.0);
   // The visible surface: the wall (8 m^2) and two ROI quads (0.25 m^2 each); not the floor.
-  EXPECT_NEAR(metrics.visible_area_m2, 8.5, 1e-6);
+  EXPECT_NEAR(metrics.reference_area_m2, 8.5, 1e-6);
   EXPECT_NEAR(metrics.completeness_samples, 85000, 10);
 }
 

@@ -66,7 +66,8 @@ Json ToJson(const MeshMetrics& metrics) {
           {"accuracy_m", metrics.accuracy_m.count == 0 ? Json(nullptr) : Json(metrics.accuracy_m.mean)},
           {"completeness", metrics.completeness},
           {"completeness_samples", metrics.completeness_samples},
-          {"visible_area_m2", metrics.visible_area_m2},
+          {"reference_surface", metrics.reference_surface},
+          {"reference_area_m2", metrics.reference_area_m2},
           {"reconstructed_vertices", metrics.reconstructed_vertices},
           {"reconstructed_faces", metrics.reconstructed_faces}};
   AddSummary("accuracy_m", metrics.accuracy_m, &json);

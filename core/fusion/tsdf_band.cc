@@ -190,6 +190,7 @@ void TsdfIntegrator::PrepareTilesAndBand() {
   tiles_y_ = (depth.height + kDepthTile - 1) / kDepthTile;
   tile_max_depth_.assign(static_cast<size_t>(tiles_x_) * tiles_y_, 0.0f);
   clean_depth_.resize(depth.depth_m.size());
+  pixel_weight_.resize(depth.depth_m.size());
   const int parts = std::max(1, std::min(options_.threads, tiles_y_));
   part_blocks_.resize(parts);
   const auto run = [&](int part) {
@@ -212,14 +213,18 @@ void TsdfIntegrator::FillDepthTiles(int row_begin, int row_end) {
   const features::DepthImage& depth = *frame_.depth;
   const float min_depth = static_cast<float>(options_.min_depth_m);
   const float max_depth = static_cast<float>(options_.max_depth_m);
+  const bool noise_weighting = options_.depth_noise_weighting;
+  const float noise_a = static_cast<float>(options_.noise_a_m), noise_b = static_cast<float>(options_.noise_b_m);
   for (int y = row_begin; y < row_end; ++y) {
     float* tiles = tile_max_depth_.data() + static_cast<size_t>(y / kDepthTile) * tiles_x_;
     const float* row = depth.depth_m.data() + static_cast<size_t>(y) * depth.width;
     float* clean = clean_depth_.data() + static_cast<size_t>(y) * depth.width;
+    float* weight = pixel_weight_.data() + static_cast<size_t>(y) * depth.width;
     for (int x = 0; x < depth.width; ++x) {
       const float d = row[x];
       const bool valid = d >= min_depth && d <= max_depth;  // false for NaN
       clean[x] = valid ? d : 0.0f;
+      weight[x] = !valid ? 0.0f : noise_weighting ? DepthNoiseWeight(d, noise_a, noise_b) : 1.0f;
       if (valid) tiles[x / kDepthTile] = std::max(tiles[x / kDepthTile], d);
     }
   }

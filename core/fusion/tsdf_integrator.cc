@@ -37,14 +37,14 @@ inline void BlendColor(TsdfVoxel& voxel, const uint8_t* rgb, float rate) {
   }
 }
 
-// Running weighted average with weight 1 per observation, the weight capped at max_weight,
-// written as mean += (observation - mean) / (weight + 1) like the pinhole loop.
+// Running weighted average, the weight capped at max_weight, written as
+// mean += w (observation - mean) / (weight + w) like the pinhole loop.
 template <bool kColor>
-inline void Fuse(TsdfVoxel& voxel, float tsdf, const uint8_t* rgb, float max_weight) {
-  const float rate = 1.0f / (voxel.weight + 1.0f);
+inline void Fuse(TsdfVoxel& voxel, float tsdf, const uint8_t* rgb, float observation_weight, float max_weight) {
+  const float rate = observation_weight / (voxel.weight + observation_weight);
   voxel.tsdf += rate * (tsdf - voxel.tsdf);
   if constexpr (kColor) BlendColor(voxel, rgb, rate);
-  voxel.weight = std::min(voxel.weight + 1.0f, max_weight);
+  voxel.weight = std::min(voxel.weight + observation_weight, max_weight);
 }
 
 // What ProjectRow needs of a block row and the camera (floats, for the hot loop).
@@ -283,6 +283,7 @@ bool TsdfIntegrator::UpdateBlockPinhole(const BlockIndex& index, TsdfVoxel* voxe
   projection.min_z = static_cast<float>(kMinZ);
   projection.max_z = static_cast<float>(options_.max_depth_m) + truncation;
   const float* depth = clean_depth_.data();
+  const float* pixel_weight = pixel_weight_.data();
   const uint8_t* rgb = kColor ? frame_.rgb->rgb.data() : nullptr;
   const float inv_truncation = 1.0f / truncation;
   const float max_weight = options_.max_weight;
@@ -314,12 +315,14 @@ bool TsdfIntegrator::UpdateBlockPinhole(const BlockIndex& index, TsdfVoxel* voxe
         const bool observed = pixel_of[i] >= 0;
         TsdfVoxel& v = out[i];
         const float weight = v.weight;
-        const float rate = (observed ? 1.0f : 0.0f) / (weight + 1.0f);
+        // Unobserved: w = 0 and rate 0 / (weight + 1) = 0 (never 0 / 0).
+        const float w = observed ? pixel_weight[pixel_of[i]] : 0.0f;
+        const float rate = w / (weight + w + (observed ? 0.0f : 1.0f));
         v.tsdf += rate * (std::min(1.0f, sdf_of[i] * inv_truncation) - v.tsdf);
         if constexpr (kColor) {
           BlendColor(v, rgb + 3 * static_cast<size_t>(observed ? pixel_of[i] : 0), rate);
         }
-        v.weight = std::min(weight + (observed ? 1.0f : 0.0f), max_weight);
+        v.weight = std::min(weight + w, max_weight);
       }
     }
   }
@@ -343,14 +346,14 @@ bool TsdfIntegrator::UpdateBlockGeneric(const BlockIndex& index, TsdfVoxel* voxe
         if (!pixel || !camera.IsInImage(*pixel)) continue;
         const size_t at = static_cast<size_t>(std::floor(pixel->y() + 0.5)) * camera.width +
                           static_cast<size_t>(std::floor(pixel->x() + 0.5));
-        const float d = frame_.depth->depth_m[at];
-        if (!(d >= options_.min_depth_m && d <= options_.max_depth_m)) continue;
+        const float d = clean_depth_[at];
+        if (d <= 0) continue;
         const float sdf = d - static_cast<float>(p.z());
         if (sdf < -truncation) continue;
         TsdfVoxel& out = voxels[(static_cast<size_t>(k) * n + j) * n + i];
         const float tsdf = std::min(1.0f, sdf / truncation);
-        if (frame_.rgb != nullptr) Fuse<true>(out, tsdf, frame_.rgb->rgb.data() + 3 * at, options_.max_weight);
-        else Fuse<false>(out, tsdf, nullptr, options_.max_weight);
+        if (frame_.rgb != nullptr) Fuse<true>(out, tsdf, frame_.rgb->rgb.data() + 3 * at, pixel_weight_[at], options_.max_weight);
+        else Fuse<false>(out, tsdf, nullptr, pixel_weight_[at], options_.max_weight);
         changed = true;
       }
     }

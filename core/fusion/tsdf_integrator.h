@@ -22,6 +22,14 @@ inline constexpr int kDepthTile = 16;
 // Metres: a point nearer the camera plane than this counts as behind the camera.
 inline constexpr double kMinZ = 1e-4;
 
+// (sigma(0.4 m) / sigma(d))^2 for sigma(d) = noise_a + noise_b (d - 0.4 m)^2: 1 at 0.4 m,
+// falling with the square of the noise (TsdfOptions::depth_noise_weighting).
+inline float DepthNoiseWeight(float depth_m, float noise_a_m, float noise_b_m) {
+  const float from_best_m = depth_m - 0.4f;
+  const float ratio = noise_a_m / (noise_a_m + noise_b_m * from_best_m * from_best_m);
+  return ratio * ratio;
+}
+
 // An open-addressing set of block keys, reused frame after frame (no allocation once warm).
 class KeySet {
  public:
@@ -88,6 +96,9 @@ class TsdfIntegrator {
   Camera rays_camera_;
   // The depth image with 0 where the depth is outside [min_depth_m, max_depth_m] or NaN.
   std::vector<float> clean_depth_;
+  // The observation weight of each pixel's depth (TsdfOptions::depth_noise_weighting; 1
+  // without), 0 where the depth is invalid.
+  std::vector<float> pixel_weight_;
   // Maximum valid depth in each kTile x kTile pixel tile; 0 where none is valid.
   std::vector<float> tile_max_depth_;
   int tiles_x_ = 0;

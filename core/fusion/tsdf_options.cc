@@ -32,6 +32,10 @@ absl::Status TsdfOptions::Validate() const {
     return Bad("max_depth_m", absl::StrCat("finite and above min_depth_m (", min_depth_m, ")"), max_depth_m);
   }
   if (!(max_weight > 0) || !std::isfinite(max_weight)) return Bad("max_weight", "positive and finite", max_weight);
+  if (depth_noise_weighting) {
+    if (!(noise_a_m > 0) || !std::isfinite(noise_a_m)) return Bad("noise_a_m", "positive and finite", noise_a_m);
+    if (!(noise_b_m >= 0) || !std::isfinite(noise_b_m)) return Bad("noise_b_m", "non-negative and finite", noise_b_m);
+  }
   if (threads < 1) return Bad("threads", "at least 1", threads);
   if (memory_budget_bytes < 0) return Bad("memory_budget_bytes", "non-negative (0: unlimited)", static_cast<double>(memory_budget_bytes));
   if (memory_budget_bytes > 0 && swap_dir.empty()) {

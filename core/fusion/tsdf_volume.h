@@ -45,6 +45,13 @@ struct TsdfOptions {
   double min_depth_m = 0.2;    // depth outside [min, max] is ignored
   double max_depth_m = 4.0;
   float max_weight = 64;       // running averages cap their weight (lets the map adapt)
+  // Each observation weighs (sigma(0.4 m) / sigma(d))^2 for the axial noise of a Kinect v1
+  // style sensor, sigma(d) = noise_a_m + noise_b_m (d - 0.4 m)^2 (Nguyen, Izadi, Lovell
+  // 2012): far, noisy depth then barely moves a surface also seen from near, and still
+  // builds surfaces seen only from far. False: weight 1 each (Open3D, KinectFusion).
+  bool depth_noise_weighting = true;
+  double noise_a_m = 0.0012;
+  double noise_b_m = 0.0019;
   // Resident block memory the volume may use; 0: unlimited. Above it the least recently
   // touched blocks are written to `swap_dir` (required then; created) and dropped.
   int64_t memory_budget_bytes = 0;

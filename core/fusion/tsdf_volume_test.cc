@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/fusion/fusion_testing.h"
+#include "core/fusion/tsdf_integrator.h"
 #include "core/util/file_io.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -51,6 +52,8 @@ TEST(TsdfOptionsTest, ValidateNamesTheBadOption) {
       {"min_depth_m", [](TsdfOptions& o) { o.min_depth_m = -0.1; }},
       {"max_depth_m", [](TsdfOptions& o) { o.max_depth_m = 0.1; }},  // below min_depth_m
       {"max_weight", [](TsdfOptions& o) { o.max_weight = 0; }},
+      {"noise_a_m", [](TsdfOptions& o) { o.noise_a_m = 0; }},
+      {"noise_b_m", [](TsdfOptions& o) { o.noise_b_m = -0.001; }},
       {"threads", [](TsdfOptions& o) { o.threads = 0; }},
       {"memory_budget_bytes", [](TsdfOptions& o) { o.memory_budget_bytes = -1; }},
       {"swap_dir", [](TsdfOptions& o) { o.memory_budget_bytes = 1 << 20; }},
@@ -94,13 +97,17 @@ void ExpectPlaneVoxels(TsdfVolume& volume, double depth_m, float expected_weight
 TEST(TsdfVolumeTest, FrontoParallelPlaneGivesProjectiveDistance) {
   std::unique_ptr<TsdfVolume> volume = MakeVolume();
   const features::DepthImage depth = FrontoParallelPlane(1.01);
+  // Every pixel sees depth 1.01 m, so every observation weighs the same.
+  const TsdfOptions defaults;
+  const float weight = internal::DepthNoiseWeight(1.01f, static_cast<float>(defaults.noise_a_m),
+                                                  static_cast<float>(defaults.noise_b_m));
   ASSERT_TRUE(volume->Integrate(depth, nullptr, SmallCamera(), Rigid3d::Identity()).ok());
-  ExpectPlaneVoxels(*volume, 1.01, 1.0f);
+  ExpectPlaneVoxels(*volume, 1.01, weight);
   // Only the band is allocated: nothing a block in front of it or two blocks behind.
   EXPECT_FALSE(volume->VoxelAt({0, 0, 95})->has_value());
   EXPECT_FALSE(volume->VoxelAt({0, 0, 112})->has_value());
   ASSERT_TRUE(volume->Integrate(depth, nullptr, SmallCamera(), Rigid3d::Identity()).ok());
-  ExpectPlaneVoxels(*volume, 1.01, 2.0f);
+  ExpectPlaneVoxels(*volume, 1.01, weight + weight);
   const TsdfStats stats = volume->stats();
   EXPECT_EQ(stats.integrated_frames, 2);
   EXPECT_EQ(stats.blocks, stats.resident_blocks);
@@ -110,9 +117,40 @@ TEST(TsdfVolumeTest, FrontoParallelPlaneGivesProjectiveDistance) {
   EXPECT_LE(stats.blocks, 2 * 22 * 17);
 }
 
+TEST(TsdfVolumeTest, DepthNoiseWeightFallsWithTheSquareOfTheNoise) {
+  // sigma(d) = 1.2 mm + 1.9 mm (d - 0.4)^2: 1 at 0.4 m; sigma(1.4 m) = 3.1 mm.
+  EXPECT_FLOAT_EQ(internal::DepthNoiseWeight(0.4f, 0.0012f, 0.0019f), 1.0f);
+  EXPECT_NEAR(internal::DepthNoiseWeight(1.4f, 0.0012f, 0.0019f), std::pow(1.2 / 3.1, 2), 1e-6);
+  EXPECT_LT(internal::DepthNoiseWeight(4.0f, 0.0012f, 0.0019f), 0.0025f);
+}
+
+// A near view and a far view of the same plane that disagree by 3 cm: with the noise
+// weights the near one wins, with unit weights they are averaged.
+TEST(TsdfVolumeTest, NoiseWeightingLetsTheNearViewWin) {
+  for (const bool weighting : {true, false}) {
+    TsdfOptions options;
+    options.max_depth_m = 4.5;
+    options.depth_noise_weighting = weighting;
+    std::unique_ptr<TsdfVolume> volume = MakeVolume(options);
+    ASSERT_TRUE(volume->Integrate(FrontoParallelPlane(1.01), nullptr, SmallCamera(), Rigid3d::Identity()).ok());
+    const Rigid3d three_metres_back(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, 0, -3));
+    ASSERT_TRUE(volume->Integrate(FrontoParallelPlane(4.04), nullptr, SmallCamera(), three_metres_back).ok());
+    // Voxel (0, 0, 100), centre z = 1.005 m: tsdf 0.125 from the near view, 0.875 from the far.
+    const float near_weight = weighting ? internal::DepthNoiseWeight(1.01f, 0.0012f, 0.0019f) : 1.0f;
+    const float far_weight = weighting ? internal::DepthNoiseWeight(4.04f, 0.0012f, 0.0019f) : 1.0f;
+    const TsdfVoxel v = VoxelOrDie(*volume, {0, 0, 100});
+    EXPECT_FLOAT_EQ(v.weight, near_weight + far_weight) << weighting;
+    EXPECT_NEAR(v.tsdf, (0.125 * near_weight + 0.875 * far_weight) / (near_weight + far_weight), 1e-4) << weighting;
+    if (weighting) {
+      EXPECT_LT(v.tsdf, 0.14);  // the far view moved the surface by under 1 mm
+    }
+  }
+}
+
 TEST(TsdfVolumeTest, WeightIsCappedAtMaxWeight) {
   TsdfOptions options;
   options.max_weight = 3;
+  options.depth_noise_weighting = false;  // weight 1 per frame
   std::unique_ptr<TsdfVolume> volume = MakeVolume(options);
   const features::DepthImage depth = FrontoParallelPlane(1.01);
   for (int i = 0; i < 5; ++i) ASSERT_TRUE(volume->Integrate(depth, nullptr, SmallCamera(), Rigid3d::Identity()).ok());
