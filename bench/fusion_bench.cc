@@ -70,6 +70,8 @@ int main(int argc, char** argv) {
   a3d::fusion::TsdfOptions options;
   double budget_mb = 0;
   int frame_stride = 1, max_frames = 0, min_component_faces = 0;
+  float min_weight = 0;
+  bool unit_weights = false;
   app.add_option("--scan", scan_dir, "Scan folder")->required();
   app.add_option("--trajectory", trajectory_path, "TUM poses (default: the scan's own trajectory)");
   app.add_option("--voxel-size-m", options.voxel_size_m, "Voxel size");
@@ -80,10 +82,13 @@ int main(int argc, char** argv) {
   app.add_option("--frame-stride", frame_stride, "Integrate every n-th frame")->check(CLI::Range(1, 1000));
   app.add_option("--max-frames", max_frames, "Integrate at most this many frames (0: all)");
   app.add_option("--min-component-faces", min_component_faces, "Drop smaller connected components");
+  app.add_option("--min-weight", min_weight, "Voxels below this weight take no part in the mesh");
+  app.add_flag("--unit-weights", unit_weights, "Weight 1 per depth sample (no depth noise weighting), as Open3D");
   app.add_option("--out-mesh", out_mesh, "Write our mesh here (PLY)");
   app.add_option("--compare", compare_path, "Another mesh (PLY) to measure the distance to");
   app.add_option("--truth", truth_path, "True mesh (PLY) for accuracy and completeness");
   CLI11_PARSE(app, argc, argv);
+  options.depth_noise_weighting = !unit_weights;
 
   absl::StatusOr<a3d::RgbdScan> scan = a3d::ReadScan(scan_dir);
   if (!scan.ok()) return Fail(scan.status());
@@ -124,6 +129,7 @@ int main(int argc, char** argv) {
   const auto extract_start = Clock::now();
   a3d::fusion::MeshExtractionOptions extraction;
   extraction.min_component_faces = min_component_faces;
+  extraction.min_weight = min_weight;
   absl::StatusOr<a3d::TriangleMesh> mesh = (*volume)->ExtractMesh(extraction);
   if (!mesh.ok()) return Fail(mesh.status());
   const double extract_s = std::chrono::duration<double>(Clock::now() - extract_start).count();

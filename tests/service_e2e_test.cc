@@ -15,6 +15,7 @@
 #include <signal.h>
 
 // Eigen first: a header below (resolv.h via gRPC) defines a macro that breaks Eigen.
+#include "core/eval/evaluate.h"
 #include "core/eval/mesh_metrics.h"
 #include "core/eval/trajectory_metrics.h"
 #include "core/mesh/ply_io.h"
@@ -609,14 +610,17 @@ TEST(ServiceEndToEnd, BuildModelOnAnUploadedScan) {
   ASSERT_TRUE(truth_mesh.ok()) << truth_mesh.status();
   absl::StatusOr<std::unique_ptr<RaycastScene>> truth_scene = RaycastScene::Create(*truth_mesh);
   ASSERT_TRUE(truth_scene.ok()) << truth_scene.status();
-  absl::StatusOr<MeshMetrics> metrics =
-      ComputeMeshMetrics(TransformMesh(*mesh, errors->truth_from_estimate), *truth_mesh, **truth_scene);
+  // Completeness against the surface the scan's sensor measured (as a3d-eval scores it).
+  absl::StatusOr<ObservedSurface> observed = ScanObservedSurface(capture, **truth_scene);
+  ASSERT_TRUE(observed.ok()) << observed.status();
+  absl::StatusOr<MeshMetrics> metrics = ComputeMeshMetrics(TransformMesh(*mesh, errors->truth_from_estimate),
+                                                           *truth_mesh, **truth_scene, {}, &*observed);
   ASSERT_TRUE(metrics.ok()) << metrics.status();
-  printf("fused mesh: %lld vertices, accuracy median %.4f m (mean %.4f), completeness %.3f\n",
+  printf("fused mesh: %lld vertices, accuracy median %.4f m (mean %.4f), completeness %.3f (ROI faces %.3f)\n",
          static_cast<long long>(mesh->vertices.size()), metrics->accuracy_m.median, metrics->accuracy_m.mean,
-         metrics->completeness);
+         metrics->completeness, metrics->completeness_roi_faces.value_or(-1));
   EXPECT_LT(metrics->accuracy_m.median, 0.01);
-  EXPECT_GT(metrics->completeness, 0.5);
+  EXPECT_GT(metrics->completeness, 0.8);
 }
 
 }  // namespace

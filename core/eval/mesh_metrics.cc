@@ -8,25 +8,48 @@
 namespace a3d {
 namespace {
 
-// The faces of `mesh` with visible = 1 (all faces when the mesh has no visibility flags).
-TriangleMesh VisibleSurface(const TriangleMesh& mesh) {
-  TriangleMesh visible;
-  visible.vertices = mesh.vertices;
-  for (size_t f = 0; f < mesh.faces.size(); ++f) {
-    if (mesh.face_visible.empty() || mesh.face_visible[f] != 0) visible.faces.push_back(mesh.faces[f]);
-  }
-  return visible;
+// Samples of the reference surface, and whether each lies on a face of an ROI.
+struct ReferenceSamples {
+  std::vector<Eigen::Vector3f> points_world;
+  std::vector<uint8_t> on_roi_face;
+  double area_m2 = 0.0;
+};
+
+bool IsRoiFace(const TriangleMesh& truth, int face) {
+  return !truth.face_roi.empty() && truth.face_roi[face] >= 0;
 }
 
-// Samples of all of `truth` that `observed` holds; `area_m2` = their share of the area.
-std::vector<Eigen::Vector3f> ObservedSamples(const TriangleMesh& truth, const ObservedSurface& observed,
-                                             const MeshMetricsOptions& options, double* area_m2) {
-  std::vector<Eigen::Vector3f> samples = SampleSurface(truth, options.sample_spacing_m, options.seed, nullptr);
-  const size_t all_samples = samples.size();
-  samples.erase(std::remove_if(samples.begin(), samples.end(),
-                               [&](const Eigen::Vector3f& p_world) { return !observed.Observed(p_world); }),
-                samples.end());
-  *area_m2 = all_samples == 0 ? 0.0 : SurfaceArea(truth) * samples.size() / all_samples;
+// The faces of `truth` with visible = 1 (all faces when the mesh has no visibility flags).
+ReferenceSamples VisibleFaceSamples(const TriangleMesh& truth, const MeshMetricsOptions& options) {
+  TriangleMesh visible;
+  visible.vertices = truth.vertices;
+  std::vector<int> truth_face_of;  // of each face of `visible`
+  for (size_t f = 0; f < truth.faces.size(); ++f) {
+    if (truth.face_visible.empty() || truth.face_visible[f] != 0) {
+      visible.faces.push_back(truth.faces[f]);
+      truth_face_of.push_back(static_cast<int>(f));
+    }
+  }
+  ReferenceSamples samples;
+  samples.area_m2 = SurfaceArea(visible);
+  std::vector<int> face_of_sample;
+  samples.points_world = SampleSurface(visible, options.sample_spacing_m, options.seed, &face_of_sample);
+  for (int face : face_of_sample) samples.on_roi_face.push_back(IsRoiFace(truth, truth_face_of[face]));
+  return samples;
+}
+
+// The samples of all of `truth` that `observed` holds; the area is their share of it.
+ReferenceSamples ObservedSamples(const TriangleMesh& truth, const ObservedSurface& observed,
+                                 const MeshMetricsOptions& options) {
+  std::vector<int> face_of_sample;
+  const std::vector<Eigen::Vector3f> all = SampleSurface(truth, options.sample_spacing_m, options.seed, &face_of_sample);
+  ReferenceSamples samples;
+  for (size_t i = 0; i < all.size(); ++i) {
+    if (!observed.Observed(all[i])) continue;
+    samples.points_world.push_back(all[i]);
+    samples.on_roi_face.push_back(IsRoiFace(truth, face_of_sample[i]));
+  }
+  samples.area_m2 = all.empty() ? 0.0 : SurfaceArea(truth) * samples.points_world.size() / all.size();
   return samples;
 }
 
@@ -73,29 +96,34 @@ absl::StatusOr<MeshMetrics> ComputeMeshMetrics(const TriangleMesh& reconstructed
   metrics.reconstructed_faces = static_cast<int64_t>(reconstructed.faces.size());
   if (truth_scene.num_faces() > 0) metrics.accuracy_m = AccuracyM(reconstructed, truth_scene);
 
-  std::vector<Eigen::Vector3f> samples;
+  ReferenceSamples reference;
   if (observed == nullptr) {
-    const TriangleMesh visible = VisibleSurface(truth);
-    metrics.reference_area_m2 = SurfaceArea(visible);
-    samples = SampleSurface(visible, options.sample_spacing_m, options.seed, nullptr);
+    reference = VisibleFaceSamples(truth, options);
   } else {
     metrics.reference_surface = "scan-observed";
-    samples = ObservedSamples(truth, *observed, options, &metrics.reference_area_m2);
+    reference = ObservedSamples(truth, *observed, options);
   }
+  metrics.reference_area_m2 = reference.area_m2;
   A3D_ASSIGN_OR_RETURN(const std::unique_ptr<RaycastScene> reconstructed_scene,
                        RaycastScene::Create(reconstructed));
   const float threshold_m = static_cast<float>(options.completeness_threshold_m);
-  for (const Eigen::Vector3f& p_world : samples) {
-    if (reconstructed_scene->Closest(p_world, threshold_m).found()) {
-      ++metrics.completeness_covered;
-    } else if (options.keep_uncovered_samples) {
-      metrics.uncovered_samples_world.push_back(p_world);
+  const std::vector<Eigen::Vector3f>& samples = reference.points_world;
+  for (size_t i = 0; i < samples.size(); ++i) {
+    const bool covered = reconstructed_scene->Closest(samples[i], threshold_m).found();
+    metrics.completeness_covered += covered;
+    if (reference.on_roi_face[i]) {
+      ++metrics.roi_samples;
+      metrics.roi_covered += covered;
     }
+    if (!covered && options.keep_uncovered_samples) metrics.uncovered_samples_world.push_back(samples[i]);
   }
   metrics.completeness_samples = static_cast<int64_t>(samples.size());
   if (!samples.empty()) {
     metrics.completeness =
         static_cast<double>(metrics.completeness_covered) / metrics.completeness_samples;
+  }
+  if (metrics.roi_samples > 0) {
+    metrics.completeness_roi_faces = static_cast<double>(metrics.roi_covered) / metrics.roi_samples;
   }
   return metrics;
 }

@@ -8,6 +8,7 @@
 //    one is given, else the faces with visible = 1 (all faces when the mesh has no flags).
 
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 #include "absl/status/status.h"
@@ -38,6 +39,11 @@ struct MeshMetrics {
   int64_t completeness_samples = 0;    // samples of the reference surface
   int64_t completeness_covered = 0;
   double completeness = 0.0;           // covered / samples (0 without samples)
+  // The same on the reference samples that lie on ROI faces (the package fronts gaze is
+  // mapped onto); nullopt when none does.
+  int64_t roi_samples = 0;
+  int64_t roi_covered = 0;
+  std::optional<double> completeness_roi_faces;
   // The reference samples farther than the threshold from the reconstruction (where the
   // mesh is incomplete), when MeshMetricsOptions::keep_uncovered_samples.
   std::vector<Eigen::Vector3f> uncovered_samples_world;

@@ -43,6 +43,27 @@ TEST(MeshMetricsTest, ShiftedWallHasKnownAccuracyAndCompleteness) {
   }
 }
 
+TEST(MeshMetricsTest, RoiFaceCompletenessCountsTheRoiSamplesOnly) {
+  // Reconstructed: the wall and ROI 1's quad, not ROI 2's. The visible surface is the wall
+  // (8 m^2) and the two ROI quads (0.25 m^2 each).
+  const TriangleMesh truth = testing::TestScene();
+  TriangleMesh reconstructed = truth;
+  reconstructed.faces = {truth.faces[0], truth.faces[1], truth.faces[2], truth.faces[3]};
+  reconstructed.face_roi.clear();
+  reconstructed.face_visible.clear();
+  const MeshMetrics metrics = ComputeMeshMetrics(reconstructed, truth, *SceneOf(truth)).value();
+  EXPECT_NEAR(metrics.roi_samples, 5000, 10);
+  ASSERT_TRUE(metrics.completeness_roi_faces.has_value());
+  // ROI 2's quad lies 1 cm in front of the wall, within the 2 cm threshold of it: covered
+  // too. Shift it out of reach and only ROI 1 is.
+  EXPECT_DOUBLE_EQ(*metrics.completeness_roi_faces, 1.0);
+  TriangleMesh far_roi = truth;
+  for (int v = 8; v < 12; ++v) far_roi.vertices[v].y() = 1.9f;
+  const MeshMetrics far = ComputeMeshMetrics(reconstructed, far_roi, *SceneOf(far_roi)).value();
+  EXPECT_NEAR(*far.completeness_roi_faces, 0.5, 0.01);
+  EXPECT_NEAR(far.completeness, 8.25 / 8.5, 0.01);
+}
+
 TEST(MeshMetricsTest, OptionsAreValidated) {
   MeshMetricsOptions options;
   options.sample_spacing_m = 0;

@@ -66,6 +66,8 @@ Json ToJson(const MeshMetrics& metrics) {
           {"accuracy_m", metrics.accuracy_m.count == 0 ? Json(nullptr) : Json(metrics.accuracy_m.mean)},
           {"completeness", metrics.completeness},
           {"completeness_samples", metrics.completeness_samples},
+          {"completeness_roi_faces", metrics.completeness_roi_faces ? Json(*metrics.completeness_roi_faces) : Json(nullptr)},
+          {"completeness_roi_samples", metrics.roi_samples},
           {"reference_surface", metrics.reference_surface},
           {"reference_area_m2", metrics.reference_area_m2},
           {"reconstructed_vertices", metrics.reconstructed_vertices},

@@ -43,7 +43,7 @@ struct TsdfOptions {
   double truncation_m = 0.04;  // signed distance band, each side of the surface
   int block_voxels = 8;        // voxels per block edge (8^3 = 512 voxels per block)
   double min_depth_m = 0.2;    // depth outside [min, max] is ignored
-  double max_depth_m = 4.0;
+  double max_depth_m = 4.5;   // a Kinect v1 style sensor's working range (depth noise weighted)
   float max_weight = 64;       // running averages cap their weight (lets the map adapt)
   // Each observation weighs (sigma(0.4 m) / sigma(d))^2 for the axial noise of a Kinect v1
   // style sensor, sigma(d) = noise_a_m + noise_b_m (d - 0.4 m)^2 (Nguyen, Izadi, Lovell
