@@ -55,6 +55,10 @@ int main(int argc, char** argv) {
                  "Every n-th true scan pose is cast for the observed surface")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
+  app.add_option("--observed-cell-m", options.observed_surface.cell_size_m,
+                 "Cell size of the observed surface's depth returns")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   app.add_option("--mesh-uncovered-out", options.uncovered_samples_ply,
                  "Write the true-surface samples the mesh misses to this PLY (points)");
   app.add_option("--roi2d-min-iou", options.roi2d.min_iou,

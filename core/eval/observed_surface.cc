@@ -68,6 +68,30 @@ struct FrameCaster {
   const std::vector<Eigen::Vector3f>& face_normals;
   const std::vector<Eigen::Vector3f>& rays_camera;
   const ObservedSurfaceOptions& options;
+  double focal_px;
+
+  // Marks the cells of the disk of `radius_m` around `hit_world` in the surface's tangent
+  // plane (unit `normal`), sampled at half a cell (the hit alone when the disk is smaller),
+  // each point with the cells half a cell before and behind it along the normal: a surface
+  // lying on a cell boundary (walls at x = 0) then has both layers of cells marked.
+  bool MarkFootprint(const Eigen::Vector3f& hit_world, const Eigen::Vector3f& normal, double radius_m,
+                     absl::flat_hash_set<uint64_t>* cells) const {
+    const double step_m = 0.5 * options.cell_size_m;
+    const int reach = static_cast<int>(std::floor(radius_m / step_m));
+    const Eigen::Vector3f u = normal.unitOrthogonal(), v = normal.cross(u);
+    for (int j = -reach; j <= reach; ++j) {
+      for (int i = -reach; i <= reach; ++i) {
+        if (i * i + j * j > reach * reach) continue;
+        const Eigen::Vector3f p_world = hit_world + static_cast<float>(step_m) * (static_cast<float>(i) * u + static_cast<float>(j) * v);
+        for (const float along_normal : {-1.0f, 0.0f, 1.0f}) {
+          const std::optional<Cell> cell = CellOf(p_world + along_normal * static_cast<float>(step_m) * normal, options.cell_size_m);
+          if (!cell) return false;
+          cells->insert(KeyOf(cell->x, cell->y, cell->z));
+        }
+      }
+    }
+    return true;
+  }
 
   // Marks the cells of the frame's depth returns in `cells`; false when a hit lies outside
   // the key range.
@@ -85,10 +109,14 @@ struct FrameCaster {
       if (!hit.hit()) continue;
       const double z_m = hit.distance_m * rays_camera[i].z();
       if (z_m < options.min_range_m || z_m > options.max_range_m) continue;
-      if (std::abs(face_normals[hit.face_id].dot((*directions)[i])) < options.grazing_cos_min) continue;
-      const std::optional<Cell> cell = CellOf(origin_world + hit.distance_m * (*directions)[i], options.cell_size_m);
-      if (!cell) return false;
-      cells->insert(KeyOf(cell->x, cell->y, cell->z));
+      const double cos_incidence = std::abs(face_normals[hit.face_id].dot((*directions)[i]));
+      if (cos_incidence < options.grazing_cos_min) continue;
+      const Eigen::Vector3f hit_world = origin_world + hit.distance_m * (*directions)[i];
+      // The pixel's footprint on the surface: half a pixel diagonal at depth z, stretched
+      // by the incidence. Marking the cells it reaches (not just the hit's) tiles the seen
+      // surface without gaps where the pixels land farther apart than a cell.
+      const double footprint_radius_m = 0.5 * std::sqrt(2.0) * z_m / (focal_px * cos_incidence);
+      if (!MarkFootprint(hit_world, face_normals[hit.face_id], footprint_radius_m, cells)) return false;
       ++*depth_returns;
     }
     return true;
@@ -123,7 +151,7 @@ absl::StatusOr<ObservedSurface> ObservedSurface::FromScan(const RaycastScene& tr
   A3D_RETURN_IF_ERROR(Annotate(camera.Validate(), "observed surface: scan camera"));
   const std::vector<Eigen::Vector3f> face_normals = UnitFaceNormals(truth_scene);
   const std::vector<Eigen::Vector3f> rays_camera = PixelRays(camera);
-  const FrameCaster caster{truth_scene, face_normals, rays_camera, options};
+  const FrameCaster caster{truth_scene, face_normals, rays_camera, options, std::abs(camera.fx)};
 
   std::vector<size_t> frames;
   for (size_t k = 0; k < world_from_camera.size(); k += options.frame_stride) frames.push_back(k);
@@ -133,12 +161,14 @@ absl::StatusOr<ObservedSurface> ObservedSurface::FromScan(const RaycastScene& tr
   // Each thread marks its own set (no locking per hit); the sets are merged at the end.
   std::vector<absl::flat_hash_set<uint64_t>> thread_cells(threads);
   std::vector<int64_t> thread_returns(threads, 0);
-  std::atomic<size_t> next{0};
+  // Contiguous runs of frames per thread: a scan walks through the place, so each thread's
+  // cells are mostly its own and the sets, merged at the end, overlap little.
   std::atomic<bool> out_of_range{false};
   const auto work = [&](int t) {
     std::vector<Eigen::Vector3f> origins, directions;
     std::vector<RayHit> hits;
-    for (size_t i = next++; i < frames.size() && !out_of_range; i = next++) {
+    const size_t begin = frames.size() * t / threads, end = frames.size() * (t + 1) / threads;
+    for (size_t i = begin; i < end && !out_of_range; ++i) {
       if (!caster.Cast(world_from_camera[frames[i]], &thread_cells[t], &thread_returns[t], &origins, &directions, &hits)) {
         out_of_range = true;
       }
@@ -171,15 +201,7 @@ absl::StatusOr<ObservedSurface> ObservedSurface::FromScan(const RaycastScene& tr
 
 bool ObservedSurface::Observed(const Eigen::Vector3f& p_world) const {
   const std::optional<Cell> cell = CellOf(p_world, cell_size_m_);
-  if (!cell) return false;
-  for (int64_t dz = -1; dz <= 1; ++dz) {
-    for (int64_t dy = -1; dy <= 1; ++dy) {
-      for (int64_t dx = -1; dx <= 1; ++dx) {
-        if (cells_.contains(KeyOf(cell->x + dx, cell->y + dy, cell->z + dz))) return true;
-      }
-    }
-  }
-  return false;
+  return cell && cells_.contains(KeyOf(cell->x, cell->y, cell->z));
 }
 
 }  // namespace a3d

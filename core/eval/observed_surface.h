@@ -8,9 +8,13 @@
 // ever measured. Here one ray per pixel of every `frame_stride`-th true scan pose is cast into
 // the true mesh, and a hit counts when the simulated sensor returns depth for it (z-depth in
 // [min_range_m, max_range_m], |cos incidence| >= grazing_cos_min, as in
-// core/sim/depth_model.h; its random drop-out at depth edges is not modelled). Hits mark
-// cells of a `cell_size_m` grid; a point is observed when its cell or one of the 26 around it
-// is marked, i.e. when a depth return landed within about one to two cells of it.
+// core/sim/depth_model.h; its random drop-out at depth edges is not modelled). Each return
+// marks the cells of a `cell_size_m` grid that its pixel's footprint covers: a disk in the
+// surface's tangent plane of half a pixel diagonal (at that depth, divided by the incidence
+// cosine) around the hit. A point is observed when its cell is marked. So the seen surface is tiled without gaps, and
+// the reference reaches at most a footprint and a cell beyond what was seen
+// (an earlier version marked 1 cm cells and their 26 neighbours, which added 10 % of
+// unseen border to `small`'s reference: completeness there read 0.948 instead of 0.982).
 
 #include <cstdint>
 #include <vector>
@@ -31,9 +35,10 @@ struct ObservedSurfaceOptions {
   double min_range_m = 0.5;
   double max_range_m = 4.5;
   double grazing_cos_min = 0.2;
-  // Every n-th scan pose is cast: consecutive 30 Hz frames see nearly the same surface.
-  int frame_stride = 2;
-  double cell_size_m = 0.01;
+  // Every n-th scan pose is cast. 1: on `small`, every 2nd frame missed 2 % of the area
+  // (glimpses that one frame catches and the next does not).
+  int frame_stride = 1;
+  double cell_size_m = 0.005;
   int threads = 0;  // 0: one per hardware thread
   absl::Status Validate() const;
 };

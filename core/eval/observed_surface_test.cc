@@ -149,10 +149,11 @@ TEST(ObservedSurfaceTest, CompletenessCountsOnlyTheObservedSurface) {
   const MeshMetrics on_observed = ComputeMeshMetrics(seen, truth, *truth_scene, options, &observed).value();
   EXPECT_STREQ(on_observed.reference_surface, "scan-observed");
   EXPECT_DOUBLE_EQ(on_observed.completeness, 1.0);
-  // The view covers 2.56 m x 1.92 m of the wall; the cell neighbourhood adds up to two
-  // cells (2 cm) along its 8.96 m border.
+  // The view covers 2.56 m x 1.92 m of the wall; along its 8.96 m border the reference
+  // reaches out by at most a pixel footprint (7.1 mm at 2 m where the incidence cosine is
+  // 0.8), a cell diagonal (7.1 mm) and the 2 cm sampling's granularity.
   EXPECT_GT(on_observed.reference_area_m2, 2.56 * 1.92);
-  EXPECT_LE(on_observed.reference_area_m2, 2.56 * 1.92 + 8.96 * 0.025);  // + sampling noise
+  EXPECT_LE(on_observed.reference_area_m2, 2.56 * 1.92 + 8.96 * 0.0175);
   const MeshMetrics on_all = ComputeMeshMetrics(seen, truth, *truth_scene, options).value();
   EXPECT_STREQ(on_all.reference_surface, "visible faces");
   EXPECT_NEAR(on_all.reference_area_m2, 36.0, 1e-6);
