@@ -1,6 +1,7 @@
 #include "core/eval/mesh_metrics.h"
 
 #include <algorithm>
+#include <thread>
 
 #include "absl/strings/str_cat.h"
 #include "core/util/status.h"
@@ -53,12 +54,25 @@ ReferenceSamples ObservedSamples(const TriangleMesh& truth, const ObservedSurfac
   return samples;
 }
 
+// Calls body(i) for i in [0, count), split into contiguous ranges over the hardware
+// threads (the distance queries are const and thread-safe).
+template <typename Body>
+void ParallelForIndex(size_t count, const Body& body) {
+  const size_t threads = std::clamp<size_t>(std::thread::hardware_concurrency(), 1, std::max<size_t>(1, count / 4096));
+  const auto run = [&](size_t t) {
+    for (size_t i = count * t / threads; i < count * (t + 1) / threads; ++i) body(i);
+  };
+  std::vector<std::thread> pool;
+  for (size_t t = 1; t < threads; ++t) pool.emplace_back(run, t);
+  run(0);
+  for (std::thread& thread : pool) thread.join();
+}
+
 SampleSummary AccuracyM(const TriangleMesh& reconstructed, const RaycastScene& truth_scene) {
-  std::vector<double> distances;
-  distances.reserve(reconstructed.vertices.size());
-  for (const Eigen::Vector3f& p_world : reconstructed.vertices) {
-    distances.push_back(truth_scene.Closest(p_world).distance_m);
-  }
+  std::vector<double> distances(reconstructed.vertices.size());
+  ParallelForIndex(distances.size(), [&](size_t i) {
+    distances[i] = truth_scene.Closest(reconstructed.vertices[i]).distance_m;
+  });
   return Summarize(std::move(distances));
 }
 
@@ -108,8 +122,12 @@ absl::StatusOr<MeshMetrics> ComputeMeshMetrics(const TriangleMesh& reconstructed
                        RaycastScene::Create(reconstructed));
   const float threshold_m = static_cast<float>(options.completeness_threshold_m);
   const std::vector<Eigen::Vector3f>& samples = reference.points_world;
+  std::vector<uint8_t> covered_of(samples.size());
+  ParallelForIndex(samples.size(), [&](size_t i) {
+    covered_of[i] = reconstructed_scene->Closest(samples[i], threshold_m).found();
+  });
   for (size_t i = 0; i < samples.size(); ++i) {
-    const bool covered = reconstructed_scene->Closest(samples[i], threshold_m).found();
+    const bool covered = covered_of[i] != 0;
     metrics.completeness_covered += covered;
     if (reference.on_roi_face[i]) {
       ++metrics.roi_samples;

@@ -1,6 +1,7 @@
 #include "core/eval/observed_surface.h"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <mutex>
@@ -36,6 +37,20 @@ uint64_t KeyOf(int64_t x, int64_t y, int64_t z) {
   return (static_cast<uint64_t>(x + kKeyOffset) << (2 * kKeyBits)) |
          (static_cast<uint64_t>(y + kKeyOffset) << kKeyBits) | static_cast<uint64_t>(z + kKeyOffset);
 }
+
+// A thread's marked cells. Neighbouring pixels mostly mark the cells just marked, so a
+// small table of recent keys skips most repeated inserts into the set.
+struct CellMarks {
+  absl::flat_hash_set<uint64_t> cells;
+  std::array<uint64_t, 256> recent;
+  CellMarks() { recent.fill(~uint64_t{0}); }  // never a key: keys use 63 bits
+  void Insert(uint64_t key) {
+    uint64_t& slot = recent[(key * 0x9E3779B97F4A7C15ull) >> 56];
+    if (slot == key) return;
+    slot = key;
+    cells.insert(key);
+  }
+};
 
 std::vector<Eigen::Vector3f> UnitFaceNormals(const RaycastScene& scene) {
   const std::vector<Eigen::Vector3f>& vertices = scene.vertices();
@@ -75,7 +90,7 @@ struct FrameCaster {
   // each point with the cells half a cell before and behind it along the normal: a surface
   // lying on a cell boundary (walls at x = 0) then has both layers of cells marked.
   bool MarkFootprint(const Eigen::Vector3f& hit_world, const Eigen::Vector3f& normal, double radius_m,
-                     absl::flat_hash_set<uint64_t>* cells) const {
+                     CellMarks* cells) const {
     const double step_m = 0.5 * options.cell_size_m;
     const int reach = static_cast<int>(std::floor(radius_m / step_m));
     const Eigen::Vector3f u = normal.unitOrthogonal(), v = normal.cross(u);
@@ -86,7 +101,7 @@ struct FrameCaster {
         for (const float along_normal : {-1.0f, 0.0f, 1.0f}) {
           const std::optional<Cell> cell = CellOf(p_world + along_normal * static_cast<float>(step_m) * normal, options.cell_size_m);
           if (!cell) return false;
-          cells->insert(KeyOf(cell->x, cell->y, cell->z));
+          cells->Insert(KeyOf(cell->x, cell->y, cell->z));
         }
       }
     }
@@ -95,7 +110,7 @@ struct FrameCaster {
 
   // Marks the cells of the frame's depth returns in `cells`; false when a hit lies outside
   // the key range.
-  bool Cast(const Rigid3d& world_from_camera, absl::flat_hash_set<uint64_t>* cells,
+  bool Cast(const Rigid3d& world_from_camera, CellMarks* cells,
             int64_t* depth_returns, std::vector<Eigen::Vector3f>* origins,
             std::vector<Eigen::Vector3f>* directions, std::vector<RayHit>* hits) const {
     const Eigen::Matrix3f world_from_camera_rotation = world_from_camera.rotation.toRotationMatrix().cast<float>();
@@ -159,7 +174,7 @@ absl::StatusOr<ObservedSurface> ObservedSurface::FromScan(const RaycastScene& tr
   threads = std::clamp(threads, 1, std::max<int>(1, static_cast<int>(frames.size())));
 
   // Each thread marks its own set (no locking per hit); the sets are merged at the end.
-  std::vector<absl::flat_hash_set<uint64_t>> thread_cells(threads);
+  std::vector<CellMarks> thread_cells(threads);
   std::vector<int64_t> thread_returns(threads, 0);
   // Contiguous runs of frames per thread: a scan walks through the place, so each thread's
   // cells are mostly its own and the sets, merged at the end, overlap little.
@@ -190,11 +205,11 @@ absl::StatusOr<ObservedSurface> ObservedSurface::FromScan(const RaycastScene& tr
   for (int t = 0; t < threads; ++t) {
     observed.depth_returns_ += thread_returns[t];
     if (observed.cells_.empty()) {
-      observed.cells_ = std::move(thread_cells[t]);
+      observed.cells_ = std::move(thread_cells[t].cells);
     } else {
-      observed.cells_.insert(thread_cells[t].begin(), thread_cells[t].end());
+      observed.cells_.insert(thread_cells[t].cells.begin(), thread_cells[t].cells.end());
     }
-    thread_cells[t] = {};
+    thread_cells[t].cells = {};
   }
   return observed;
 }
