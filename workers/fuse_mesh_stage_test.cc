@@ -26,9 +26,13 @@ TEST(FuseMeshStage, ParametersAreCheckedByName) {
   EXPECT_DOUBLE_EQ(defaults->tsdf.voxel_size_m, 0.01);
   EXPECT_DOUBLE_EQ(defaults->tsdf.truncation_m, 0.04);
   EXPECT_EQ(defaults->tsdf.memory_budget_bytes, 1024LL * 1024 * 1024);
+  EXPECT_DOUBLE_EQ(defaults->tsdf.max_depth_m, 4.5);
+  EXPECT_TRUE(defaults->tsdf.depth_noise_weighting);
   absl::StatusOr<FuseMeshParameters> set =
-      FuseMeshParametersFrom({{"voxel_size_m", "0.02"}, {"memory_budget_mb", 256}, {"frame_stride", "2"}});
+      FuseMeshParametersFrom({{"voxel_size_m", "0.02"}, {"memory_budget_mb", 256}, {"frame_stride", "2"},
+                              {"depth_noise_weighting", false}});
   ASSERT_TRUE(set.ok()) << set.status();
+  EXPECT_FALSE(set->tsdf.depth_noise_weighting);
   EXPECT_DOUBLE_EQ(set->tsdf.truncation_m, 0.08);  // four voxels unless given
   EXPECT_EQ(set->tsdf.memory_budget_bytes, 256LL * 1024 * 1024);
   EXPECT_EQ(set->frame_stride, 2);
@@ -38,6 +42,8 @@ TEST(FuseMeshStage, ParametersAreCheckedByName) {
               HasSubstr("'voxel_size_m' must be a number"));
   EXPECT_THAT(std::string(FuseMeshParametersFrom({{"frame_stride", 0}}).status().message()),
               HasSubstr("'frame_stride' must be in [1, 1000]"));
+  EXPECT_THAT(std::string(FuseMeshParametersFrom({{"depth_noise_weighting", "maybe"}}).status().message()),
+              HasSubstr("depth_noise_weighting"));
 }
 
 StageContext ContextFor(const fs::path& dir, nlohmann::json parameters = nlohmann::json::object()) {
