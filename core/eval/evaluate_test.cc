@@ -2,6 +2,7 @@
 
 #include "core/eval/eval_testing.h"
 #include "core/eval/result_tables.h"
+#include "core/scan/camera_json.h"
 #include "core/scan/tum_format.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -34,6 +35,28 @@ class EvaluateTest : public ::testing::Test {
 
   TempDir dir_;
 };
+
+TEST_F(EvaluateTest, CompletenessIsOnTheObservedSurfaceWhenTheScanCameraIsKnown) {
+  // Without D/scan/camera.json: the faces flagged visible.
+  Json report = EvaluateResults(data_dir(), results_dir()).value();
+  EXPECT_EQ(report["mesh"]["reference_surface"], "visible faces");
+  // With it: what the true scan poses (a camera 1.5 m from the wall) saw.
+  ScanCameraConfig scan_camera;
+  scan_camera.camera = Camera::Pinhole(64, 48, 52.5, 52.5, 31.5, 23.5);
+  WriteTextFile(data_dir() / "scan" / "camera.json", FormatCameraJson(scan_camera));
+  report = EvaluateResults(data_dir(), results_dir()).value();
+  EXPECT_EQ(report["mesh"]["reference_surface"], "scan-observed");
+  EXPECT_EQ(report["mesh"]["observed_surface"]["frames_cast"], 120);
+  EXPECT_GT(report["mesh"]["completeness_samples"].get<int64_t>(), 1000);
+  EXPECT_DOUBLE_EQ(report["mesh"]["completeness"].get<double>(), 1.0);
+  // The sensor's range comes from D/config.json: a wall 1.5 m away is beyond 1 m.
+  WriteTextFile(data_dir() / "config.json", R"({"depth": {"max_range_m": 1.0}})");
+  report = EvaluateResults(data_dir(), results_dir()).value();
+  EXPECT_EQ(report["mesh"]["observed_surface"]["depth_returns"], 0);
+  EXPECT_EQ(report["mesh"]["completeness_samples"], 0);
+  WriteTextFile(data_dir() / "config.json", R"({"depth": {"max_range_m": "far"}})");
+  EXPECT_THAT(ErrorOf(results_dir()), HasSubstr("config.json: depth.max_range_m must be a number"));
+}
 
 TEST_F(EvaluateTest, GroundTruthScoresPerfectly) {
   const Json report = EvaluateResults(data_dir(), results_dir()).value();
