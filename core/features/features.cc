@@ -7,6 +7,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <string>
 #include <system_error>
 
@@ -101,6 +102,23 @@ cv::Mat WrapDescriptors(const Descriptors& descriptors) {
 }
 
 }  // namespace
+
+absl::StatusOr<RgbImage> ReadRgbImage(const std::filesystem::path& path) {
+  auto bgr_or = ImreadOrError(path, cv::IMREAD_COLOR);
+  if (!bgr_or.ok()) return bgr_or.status();
+  const cv::Mat& bgr = *bgr_or;
+  RgbImage image;
+  image.width = bgr.cols;
+  image.height = bgr.rows;
+  image.rgb.resize(3 * static_cast<size_t>(bgr.cols) * bgr.rows);
+  try {
+    cv::Mat rgb(bgr.rows, bgr.cols, CV_8UC3, image.rgb.data());  // writes into image.rgb
+    cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  } catch (const cv::Exception& e) {
+    return absl::DataLossError(absl::StrCat(path.string(), ": cannot convert image to RGB: ", e.what()));
+  }
+  return image;
+}
 
 absl::StatusOr<GrayImage> ReadGrayImage(const std::filesystem::path& path) {
   auto image_or = ImreadOrError(path, cv::IMREAD_GRAYSCALE);

@@ -34,6 +34,15 @@ struct DepthImage {
   float at(int x, int y) const { return depth_m[static_cast<size_t>(y) * width + x]; }
 };
 
+// 8-bit RGB, row-major, no padding.
+struct RgbImage {
+  int width = 0;
+  int height = 0;
+  std::vector<uint8_t> rgb;  // 3 bytes per pixel
+};
+
+// Reads a colour PNG/JPEG as RGB. NotFound / DataLoss naming the file.
+absl::StatusOr<RgbImage> ReadRgbImage(const std::filesystem::path& path);
 // Reads a colour or grey image (PNG, JPEG, ...) as grey. NotFound / DataLoss naming the file.
 absl::StatusOr<GrayImage> ReadGrayImage(const std::filesystem::path& path);
 // Reads a 16-bit depth PNG; `depth_scale` is units per metre (TUM 5000, millimetres 1000).

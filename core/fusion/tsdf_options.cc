@@ -1,11 +1,6 @@
-// TsdfOptions::Validate and ReadRgbImage (declared in tsdf_volume.h).
+// TsdfOptions::Validate (declared in tsdf_volume.h).
 
 #include <cmath>
-#include <cstring>
-
-#include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 
 #include "absl/strings/str_cat.h"
 #include "core/fusion/tsdf_volume.h"
@@ -42,31 +37,6 @@ absl::Status TsdfOptions::Validate() const {
     return absl::InvalidArgumentError("TsdfOptions.swap_dir must be set when memory_budget_bytes > 0");
   }
   return absl::OkStatus();
-}
-
-absl::StatusOr<RgbImage> ReadRgbImage(const std::filesystem::path& path) {
-  std::error_code error;
-  if (!std::filesystem::is_regular_file(path, error)) {
-    return absl::NotFoundError(absl::StrCat(path.string(), ": no such image file"));
-  }
-  cv::Mat bgr;
-  try {
-    bgr = cv::imread(path.string(), cv::IMREAD_COLOR);
-  } catch (const cv::Exception& e) {
-    return absl::DataLossError(absl::StrCat(path.string(), ": cannot decode image: ", e.what()));
-  }
-  if (bgr.empty()) return absl::DataLossError(absl::StrCat(path.string(), ": cannot decode image (not an image or corrupt)"));
-  RgbImage image;
-  image.width = bgr.cols;
-  image.height = bgr.rows;
-  image.rgb.resize(3 * static_cast<size_t>(bgr.cols) * bgr.rows);
-  try {
-    cv::Mat rgb(bgr.rows, bgr.cols, CV_8UC3, image.rgb.data());  // writes into image.rgb
-    cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
-  } catch (const cv::Exception& e) {
-    return absl::DataLossError(absl::StrCat(path.string(), ": cannot convert image to RGB: ", e.what()));
-  }
-  return image;
 }
 
 }  // namespace a3d::fusion

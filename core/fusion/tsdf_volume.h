@@ -28,15 +28,9 @@
 
 namespace a3d::fusion {
 
-// 8-bit RGB, row-major, no padding; registered with the depth image (same size).
-struct RgbImage {
-  int width = 0;
-  int height = 0;
-  std::vector<uint8_t> rgb;  // 3 bytes per pixel
-};
-
-// Reads a colour PNG/JPEG as RGB. NotFound / DataLoss naming the file.
-absl::StatusOr<RgbImage> ReadRgbImage(const std::filesystem::path& path);
+// Colour images registered with the depth image (same size); read with ReadRgbImage.
+using features::ReadRgbImage;
+using features::RgbImage;
 
 struct TsdfOptions {
   double voxel_size_m = 0.01;

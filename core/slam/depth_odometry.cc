@@ -38,12 +38,6 @@ std::optional<Eigen::Vector3d> NormalAt(const features::DepthImage& depth, const
   return normal;
 }
 
-Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
-  Eigen::Matrix3d m;
-  m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
-  return m;
-}
-
 }  // namespace
 
 DepthOdometryResult AlignDepth(const features::DepthImage& previous, const features::DepthImage& current,
