@@ -5,7 +5,8 @@
 // --repeats N the build runs N times and fps values are medians.
 //
 //   build/bench/slam_bench --scan DIR [--reference TUM_FILE] [--repeats 1] [--no-loop-closure]
-//                          [--no-global-ba] [--threads 2] [--out MODEL_DIR]
+//                          [--no-global-ba] [--no-pass-association] [--global-ba-iterations N]
+//                          [--threads 2] [--out MODEL_DIR]
 //                          [--relocalization-min-inliers N] [--depth-odometry] [--reinitialize-after N]
 //                          [--max-lost-fraction F] [--errors-out CSV]
 //   build/bench/slam_bench --scan DIR --reference TUM_FILE --score-trajectory MODEL/trajectory.txt
@@ -95,14 +96,17 @@ int main(int argc, char** argv) {
   CLI::App app{"slam_bench: model builder speed and accuracy on one scan"};
   std::string scan_dir, reference, out_dir, errors_out, score_trajectory;
   double max_lost_fraction = -1;
-  int repeats = 1, threads = 2, relocalization_min_inliers = -1, reinitialize_after = 0;
-  bool no_loop_closure = false, no_global_ba = false, depth_odometry = false;
+  int repeats = 1, threads = 2, relocalization_min_inliers = -1, reinitialize_after = 0, global_ba_iterations = -1;
+  bool no_loop_closure = false, no_global_ba = false, depth_odometry = false, no_pass_association = false;
   app.add_option("--scan", scan_dir, "Scan folder (TUM layout or image folders)")->required();
   app.add_option("--reference", reference, "TUM trajectory to score against (default: the scan's own trajectory)");
   app.add_option("--repeats", repeats, "Builds to run; fps are medians")->check(CLI::Range(1, 20));
   app.add_option("--threads", threads, "Threads for bundle adjustment")->check(CLI::Range(1, 64));
   app.add_flag("--no-loop-closure", no_loop_closure, "Switch loop closure off");
   app.add_flag("--no-global-ba", no_global_ba, "Skip the final global bundle adjustment");
+  app.add_flag("--no-pass-association", no_pass_association,
+               "Skip matching each keyframe against the other passes' landmarks before the global BA");
+  app.add_option("--global-ba-iterations", global_ba_iterations, "Iterations of the final global BA (default: the builder's)");
   app.add_flag("--depth-odometry", depth_odometry, "Bridge texture-poor frames with depth ICP (experimental)");
   app.add_option("--reinitialize-after", reinitialize_after,
                  "Start a new map segment after N lost frames (experimental; 0: never)");
@@ -167,6 +171,8 @@ int main(int argc, char** argv) {
   a3d::slam::ModelBuilderOptions options;
   options.loop_closure = !no_loop_closure;
   options.global_bundle_adjustment = !no_global_ba;
+  options.associate_across_passes = !no_pass_association;
+  if (global_ba_iterations > 0) options.global_ba_iterations = global_ba_iterations;
   options.threads = threads;
   options.depth_odometry = depth_odometry;
   options.reinitialize_after_lost_frames = reinitialize_after;

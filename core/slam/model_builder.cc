@@ -205,7 +205,8 @@ class Builder {
   absl::StatusOr<features::FrameFeatures> Sift(const DecodedFrame& frame);
   int CreateKeyframe(const DecodedFrame& frame, features::FrameFeatures features, Rigid3d world_from_camera);
   std::vector<int> LocalMapLandmarks() const;
-  std::vector<std::pair<int, int>> MatchByProjection(const Keyframe& keyframe, const std::vector<int>& landmarks);
+  std::vector<std::pair<int, int>> MatchByProjection(const Keyframe& keyframe, const std::vector<int>& landmarks,
+                                                     double search_radius_px);
   int AddLandmark(int keyframe_id, int keypoint);
   void AddObservation(int landmark, int keyframe_id, int keypoint);
   void RemoveObservation(int landmark, int keyframe_id, int keypoint);
@@ -220,6 +221,7 @@ class Builder {
   absl::Status CloseLoop(int new_kf, int old_kf, const Rigid3d& corrected_world_from_new,
                          const std::vector<std::pair<int, int>>& keypoint_landmark_matches);
   void FuseLandmark(int keep, int remove);
+  void MergeMatchedLandmarks(int keyframe_id, const std::vector<std::pair<int, int>>& keypoint_landmark_matches);
 
   MapDescriptors LandmarkDescriptors(const Keyframe& keyframe) const;
   std::optional<KeyframeMatchPose> MatchToKeyframe(const std::vector<features::Keypoint>& keypoints,
@@ -228,6 +230,8 @@ class Builder {
   std::unordered_set<int> ConnectedKeyframes(int keyframe_id) const;
 
   // Finishing.
+  void AssociateAcrossPasses();
+  std::vector<int> OtherPassLandmarks(int keyframe_id) const;
   absl::Status Finish(Clock::time_point start, Model* out);
   void TrainModelVocabulary();
   void CompactLandmarks();
@@ -249,6 +253,7 @@ class Builder {
   std::vector<LoopConstraint> loops_;
   std::vector<Gap> gaps_;
   int relocalizations_ = 0;
+  std::pair<int, int> pass_associations_{0, 0};  // keyframes matched to other passes, matches
   int depth_tracked_frames_ = 0;
   std::set<int> segment_starts_;  // keyframes that began a segment after a loss
   std::set<int> relocalized_keyframes_;  // keyframes made where a relocalization ended a gap
@@ -593,11 +598,12 @@ std::vector<int> Builder::LocalMapLandmarks() const {
 // nearby with the closest descriptor, if it passes the ratio test; a keypoint claimed twice
 // goes to the closer descriptor.
 std::vector<std::pair<int, int>> Builder::MatchByProjection(const Keyframe& keyframe,
-                                                            const std::vector<int>& landmarks) {
+                                                            const std::vector<int>& landmarks,
+                                                            double search_radius_px) {
   auto scope = times_.Measure("map_matching");
   const KeypointGrid grid(keyframe.keypoints, model_.camera.width, model_.camera.height, 16);
   const Rigid3d camera_from_world = keyframe.world_from_camera.Inverse();
-  const double radius = options_.projection_search_radius_px;
+  const double radius = search_radius_px;
   const int max_distance_sq = options_.max_descriptor_distance * options_.max_descriptor_distance;
   std::unordered_map<int, std::pair<int, int>> best_for_keypoint;  // keypoint -> (landmark, distance)
   for (int landmark : landmarks) {
@@ -674,7 +680,7 @@ int Builder::CreateKeyframe(const DecodedFrame& frame, features::FrameFeatures f
   // Match the local map and refine the pose on the SIFT keypoints (exact, unlike the flow).
   std::vector<std::pair<int, int>> matches;
   if (!model_.keyframes.empty()) {
-    matches = MatchByProjection(keyframe, LocalMapLandmarks());
+    matches = MatchByProjection(keyframe, LocalMapLandmarks(), options_.projection_search_radius_px);
     std::vector<Eigen::Vector3d> points_world;
     std::vector<PointObservation> observations;
     for (const auto& [keypoint, landmark] : matches) {
@@ -1028,18 +1034,24 @@ absl::Status Builder::CloseLoop(int new_kf, int old_kf, const Rigid3d& corrected
     Landmark& l = model_.landmarks[landmark];
     l.position_world = poses[reference] * (old_poses[reference].Inverse() * l.position_world);
   }
+  MergeMatchedLandmarks(new_kf, keypoint_landmark_matches);
+  return absl::OkStatus();
+}
+
+// The keyframe's keypoints matched to landmarks of another part of the map: a keypoint's own
+// landmark merges into the matched one, a keypoint without one observes it.
+void Builder::MergeMatchedLandmarks(int keyframe_id, const std::vector<std::pair<int, int>>& keypoint_landmark_matches) {
   for (const auto& [keypoint, landmark] : keypoint_landmark_matches) {
-    const int own = model_.keyframes[new_kf].landmark_of_keypoint[keypoint];
+    const int own = model_.keyframes[keyframe_id].landmark_of_keypoint[keypoint];
     if (own == landmark || landmark_state_[landmark].bad) continue;
     if (own >= 0) {
       FuseLandmark(landmark, own);
     } else {
       const bool already = std::any_of(model_.landmarks[landmark].observations.begin(), model_.landmarks[landmark].observations.end(),
-                                       [&](const LandmarkObservation& o) { return o.keyframe == new_kf; });
-      if (!already) AddObservation(landmark, new_kf, keypoint);
+                                       [&](const LandmarkObservation& o) { return o.keyframe == keyframe_id; });
+      if (!already) AddObservation(landmark, keyframe_id, keypoint);
     }
   }
-  return absl::OkStatus();
 }
 
 // ---------------------------------------------------------------------------------------
@@ -1078,7 +1090,74 @@ void Builder::CompactLandmarks() {
   landmark_state_.assign(model_.landmarks.size(), LandmarkState{});
 }
 
+// The live landmarks of keyframes whose camera is near `keyframe_id`'s and looks the same
+// way, and that `keyframe_id` does not observe yet. Neighbours in time are included: where
+// the local matching missed a point, it made a duplicate landmark that this merges.
+std::vector<int> Builder::OtherPassLandmarks(int keyframe_id) const {
+  const Keyframe& keyframe = model_.keyframes[keyframe_id];
+  const Eigen::Vector3d centre = keyframe.world_from_camera.translation;
+  const Eigen::Vector3d axis = keyframe.world_from_camera.rotation * Eigen::Vector3d::UnitZ();
+  const double min_cos = std::cos(options_.pass_association_max_angle_deg * M_PI / 180.0);
+  std::unordered_set<int> own(keyframe.landmark_of_keypoint.begin(), keyframe.landmark_of_keypoint.end());
+  std::unordered_set<int> seen;
+  std::vector<int> landmarks;
+  for (const Keyframe& other : model_.keyframes) {
+    if (other.id == keyframe_id) continue;
+    if ((other.world_from_camera.translation - centre).norm() > options_.pass_association_radius_m) continue;
+    if ((other.world_from_camera.rotation * Eigen::Vector3d::UnitZ()).dot(axis) < min_cos) continue;
+    for (int landmark : other.landmark_of_keypoint) {
+      if (landmark < 0 || landmark_state_[landmark].bad || own.count(landmark) || !seen.insert(landmark).second) continue;
+      landmarks.push_back(landmark);
+    }
+  }
+  return landmarks;
+}
+
+// Matches each keyframe against the landmarks of the other passes (ModelBuilderOptions::
+// associate_across_passes), verified by PnP RANSAC: the matches must agree on one pose, and
+// that pose must lie near the keyframe's own, so look-alike shelves elsewhere do not merge.
+void Builder::AssociateAcrossPasses() {
+  auto scope = times_.Measure("pass_association");
+  int associated_keyframes = 0, merged = 0;
+  for (int k = 0; k < static_cast<int>(model_.keyframes.size()); ++k) {
+    if (k % 50 == 0) progress_.Report(0.9 + 0.02 * k / model_.keyframes.size(), "matching the passes through each place");
+    const std::vector<int> candidates = OtherPassLandmarks(k);
+    if (static_cast<int>(candidates.size()) < options_.pass_association_min_inliers) continue;
+    const Keyframe& keyframe = model_.keyframes[k];
+    const std::vector<std::pair<int, int>> matches =
+        MatchByProjection(keyframe, candidates, options_.pass_association_search_radius_px);
+    if (static_cast<int>(matches.size()) < options_.pass_association_min_inliers) continue;
+    std::vector<Eigen::Vector3d> points_world;
+    std::vector<PointObservation> observations;
+    for (const auto& [keypoint, landmark] : matches) {
+      points_world.push_back(model_.landmarks[landmark].position_world);
+      observations.push_back(Observation(keyframe.keypoints[keypoint]));
+    }
+    const std::optional<PnpEstimate> estimated =
+        PnpRansac(points_world, observations, focal_px_, 3.0, options_.pass_association_min_inliers, 200);
+    if (!estimated) continue;
+    absl::StatusOr<PoseRefinementResult> refined =
+        RefinePose(points_world, observations, estimated->world_from_camera, refinement_, estimated->inlier);
+    if (!refined.ok() || refined->num_inliers < options_.pass_association_min_inliers) continue;
+    if (TranslationDistance(refined->world_from_camera, keyframe.world_from_camera) > options_.pass_association_max_correction_m ||
+        RotationDistanceDeg(refined->world_from_camera, keyframe.world_from_camera) > options_.pass_association_max_correction_deg) {
+      continue;
+    }
+    std::vector<std::pair<int, int>> inliers;
+    for (size_t i = 0; i < matches.size(); ++i) {
+      if (refined->inlier[i]) inliers.push_back(matches[i]);
+    }
+    MergeMatchedLandmarks(k, inliers);
+    ++associated_keyframes;
+    merged += static_cast<int>(inliers.size());
+  }
+  pass_associations_ = {associated_keyframes, merged};
+  A3D_LOG_INFO("model builder: {} keyframes matched to other passes, {} landmark matches", associated_keyframes, merged);
+}
+
 absl::Status Builder::Finish(Clock::time_point start, Model* out) {
+  if (options_.associate_across_passes) AssociateAcrossPasses();
+  progress_.Report(0.92, "global bundle adjustment");
   if (options_.global_bundle_adjustment && model_.keyframes.size() > 1) {
     std::vector<int> all;
     for (int k = 1; k < static_cast<int>(model_.keyframes.size()); ++k) all.push_back(k);
@@ -1124,6 +1203,7 @@ nlohmann::json Builder::Report(double total_s) const {
           {"loops_closed", loops_.size()},
           {"loops", loops},
           {"relocalizations", relocalizations_},
+          {"pass_association", {{"keyframes", pass_associations_.first}, {"matches", pass_associations_.second}}},
           {"depth_tracked_frames", depth_tracked_frames_},
           {"segments", segment_starts_.size() + 1},
           {"vocabulary_words", model_.vocabulary.empty() ? 0 : model_.vocabulary.num_words()},
@@ -1165,7 +1245,6 @@ absl::StatusOr<Model> Builder::Run() {
         "): too little texture or depth there"));
   }
   A3D_RETURN_IF_ERROR(progress_.CheckCancelled("build-model"));
-  progress_.Report(0.92, "global bundle adjustment");
   Model model;
   A3D_RETURN_IF_ERROR(Finish(start, &model));
   progress_.Report(1.0, "model built");

@@ -110,7 +110,18 @@ struct ModelBuilderOptions {
   double loop_max_correction_after_gap_deg = 45;
   // The stored retrieval index (for localization): trained again on all keyframes.
   features::VocabularyOptions model_vocabulary{.branching = 10, .depth = 4};
-  // Finishing.
+  // Finishing. Before the global bundle adjustment every keyframe is matched by projection
+  // against the landmarks of keyframes near it in space but not in time: the other passes
+  // through the same aisle made their own landmarks for the same points, and without shared
+  // landmarks the bundle adjustment cannot bring the passes into agreement (on `paper` they
+  // disagreed by 2-5 cm, which doubled surfaces in the fused mesh; docs/benchmarks.md).
+  bool associate_across_passes = true;
+  double pass_association_radius_m = 2.0;         // camera centres at most this far apart
+  double pass_association_max_angle_deg = 60;     // optical axes at most this far apart
+  double pass_association_search_radius_px = 20;  // passes disagree by more than tracking drifts
+  int pass_association_min_inliers = 30;
+  double pass_association_max_correction_m = 0.2;  // a look-alike place would need a larger jump
+  double pass_association_max_correction_deg = 5;
   bool global_bundle_adjustment = true;
   int global_ba_iterations = 10;
   double max_lost_fraction = 0.2;

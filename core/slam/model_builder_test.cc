@@ -91,6 +91,62 @@ TEST(ModelBuilderTest, TracksARevisitingScanClosesTheLoopAndSavesTheModel) {
   EXPECT_EQ(read->trajectory.size(), model->trajectory.size());
 }
 
+// Landmarks observed from both passes (keyframes before and after the turn at the far end).
+int LandmarksSeenFromBothPasses(const Model& model, int turn_frame) {
+  int shared = 0;
+  for (const Landmark& landmark : model.landmarks) {
+    bool before = false, after = false;
+    for (const LandmarkObservation& o : landmark.observations) {
+      (model.keyframes[o.keyframe].frame_index < turn_frame ? before : after) = true;
+    }
+    shared += before && after;
+  }
+  return shared;
+}
+
+// With loop closure off, only the final association can tie the way back to the way there:
+// it must find the first pass's landmarks from the keyframes of the second, and the poses
+// must come out no worse for it.
+TEST(ModelBuilderTest, AssociatesThePassesThroughTheSameAisle) {
+  testing::TempDir temp;
+  const std::filesystem::path data = temp.path() / "sim";
+  absl::StatusOr<RgbdScan> scan = GenerateRevisitScan(data);
+  ASSERT_TRUE(scan.ok()) << scan.status();
+  absl::StatusOr<std::vector<TimedPose>> truth = ReadTumTrajectory(data / "groundtruth" / "scan_trajectory.txt");
+  ASSERT_TRUE(truth.ok()) << truth.status();
+  const int turn_frame = static_cast<int>(scan->frames.size()) / 2;
+
+  ModelBuilderOptions options;
+  options.loop_closure = false;
+  options.associate_across_passes = false;
+  absl::StatusOr<Model> separate = BuildModel(*scan, options, {});
+  ASSERT_TRUE(separate.ok()) << separate.status();
+  options.associate_across_passes = true;
+  absl::StatusOr<Model> associated = BuildModel(*scan, options, {});
+  ASSERT_TRUE(associated.ok()) << associated.status();
+
+  EXPECT_EQ(separate->report["pass_association"]["keyframes"].get<int>(), 0);
+  EXPECT_GT(associated->report["pass_association"]["keyframes"].get<int>(), 5) << associated->report.dump(2);
+  const int shared_separate = LandmarksSeenFromBothPasses(*separate, turn_frame);
+  const int shared_associated = LandmarksSeenFromBothPasses(*associated, turn_frame);
+  // Measured: 342 landmarks seen from both passes without the association (the turn, where
+  // the local map still holds the way there), 708 with it.
+  EXPECT_GT(shared_associated, 1.5 * shared_separate) << shared_separate << " shared without association";
+
+  absl::StatusOr<TrajectoryErrors> separate_errors = ComputeTrajectoryErrors(separate->trajectory, *truth, {});
+  absl::StatusOr<TrajectoryErrors> associated_errors = ComputeTrajectoryErrors(associated->trajectory, *truth, {});
+  ASSERT_TRUE(separate_errors.ok() && associated_errors.ok());
+  EXPECT_EQ(associated_errors->associated_poses, static_cast<int64_t>(scan->frames.size()));
+  EXPECT_LE(associated_errors->ate_rmse_m, separate_errors->ate_rmse_m * 1.05)
+      << "separate " << separate_errors->ate_rmse_m << " m, associated " << associated_errors->ate_rmse_m << " m";
+  // Every landmark is still observed by keyframes that point back at it.
+  for (const Landmark& landmark : associated->landmarks) {
+    for (const LandmarkObservation& o : landmark.observations) {
+      ASSERT_EQ(associated->keyframes[o.keyframe].landmark_of_keypoint[o.keypoint], landmark.id);
+    }
+  }
+}
+
 // Frames on the way back blanked out (a hand over the lens): tracking is lost, the gap is
 // reported, and when the images return the camera is relocalized in the map of the first
 // pass, where it really is (the poses after the gap agree with the truth like the others).
