@@ -97,6 +97,7 @@ int main(int argc, char** argv) {
   std::string scan_dir, reference, out_dir, errors_out, score_trajectory;
   double max_lost_fraction = -1;
   int repeats = 1, threads = 2, relocalization_min_inliers = -1, reinitialize_after = 0, global_ba_iterations = -1;
+  double pass_association_radius_m = -1;
   bool no_loop_closure = false, no_global_ba = false, depth_odometry = false, no_pass_association = false;
   app.add_option("--scan", scan_dir, "Scan folder (TUM layout or image folders)")->required();
   app.add_option("--reference", reference, "TUM trajectory to score against (default: the scan's own trajectory)");
@@ -106,6 +107,8 @@ int main(int argc, char** argv) {
   app.add_flag("--no-global-ba", no_global_ba, "Skip the final global bundle adjustment");
   app.add_flag("--no-pass-association", no_pass_association,
                "Skip matching each keyframe against the other passes' landmarks before the global BA");
+  app.add_option("--pass-association-radius-m", pass_association_radius_m,
+                 "Camera centres at most this far apart are matched as passes through one place (default: the builder's)");
   app.add_option("--global-ba-iterations", global_ba_iterations, "Iterations of the final global BA (default: the builder's)");
   app.add_flag("--depth-odometry", depth_odometry, "Bridge texture-poor frames with depth ICP (experimental)");
   app.add_option("--reinitialize-after", reinitialize_after,
@@ -173,6 +176,7 @@ int main(int argc, char** argv) {
   options.global_bundle_adjustment = !no_global_ba;
   options.associate_across_passes = !no_pass_association;
   if (global_ba_iterations > 0) options.global_ba_iterations = global_ba_iterations;
+  if (pass_association_radius_m > 0) options.pass_association_radius_m = pass_association_radius_m;
   options.threads = threads;
   options.depth_odometry = depth_odometry;
   options.reinitialize_after_lost_frames = reinitialize_after;

@@ -26,12 +26,17 @@ absl::StatusOr<int> BoundedIntParameter(const json& parameters, const std::strin
 
 absl::StatusOr<slam::ModelBuilderOptions> ModelBuilderOptionsFromParameters(const json& parameters) {
   A3D_RETURN_IF_ERROR(CheckParameterKeys(parameters, {"loop_closure", "global_bundle_adjustment",
+                                                      "associate_across_passes", "global_ba_iterations",
                                                       "local_bundle_adjustment", "max_features",
                                                       "keyframe_max_interval_frames", "threads"}));
   slam::ModelBuilderOptions options;
   A3D_ASSIGN_OR_RETURN(options.loop_closure, BoolParameter(parameters, "loop_closure", options.loop_closure));
   A3D_ASSIGN_OR_RETURN(options.global_bundle_adjustment,
                        BoolParameter(parameters, "global_bundle_adjustment", options.global_bundle_adjustment));
+  A3D_ASSIGN_OR_RETURN(options.associate_across_passes,
+                       BoolParameter(parameters, "associate_across_passes", options.associate_across_passes));
+  A3D_ASSIGN_OR_RETURN(options.global_ba_iterations,
+                       BoundedIntParameter(parameters, "global_ba_iterations", options.global_ba_iterations, 1, 1000));
   A3D_ASSIGN_OR_RETURN(options.local_bundle_adjustment,
                        BoolParameter(parameters, "local_bundle_adjustment", options.local_bundle_adjustment));
   A3D_ASSIGN_OR_RETURN(options.sift.max_features,

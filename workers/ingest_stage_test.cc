@@ -277,10 +277,13 @@ namespace {
 TEST(BuildModelStage, ParametersAreCheckedByName) {
   EXPECT_TRUE(ModelBuilderOptionsFromParameters(nlohmann::json::object()).ok());
   absl::StatusOr<slam::ModelBuilderOptions> options =
-      ModelBuilderOptionsFromParameters({{"loop_closure", "false"}, {"max_features", 800}});
+      ModelBuilderOptionsFromParameters({{"loop_closure", "false"}, {"max_features", 800},
+                                         {"associate_across_passes", false}, {"global_ba_iterations", 12}});
   ASSERT_TRUE(options.ok()) << options.status();
   EXPECT_FALSE(options->loop_closure);
   EXPECT_EQ(options->sift.max_features, 800);
+  EXPECT_FALSE(options->associate_across_passes);
+  EXPECT_EQ(options->global_ba_iterations, 12);
   const absl::Status typo = ModelBuilderOptionsFromParameters({{"loop_closer", true}}).status();
   EXPECT_EQ(typo.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(std::string(typo.message()), ::testing::HasSubstr("loop_closer"));
