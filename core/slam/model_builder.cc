@@ -230,8 +230,10 @@ class Builder {
   std::unordered_set<int> ConnectedKeyframes(int keyframe_id) const;
 
   // Finishing.
-  void AssociateAcrossPasses();
+  absl::Status AssociateAcrossPasses();
   std::vector<int> OtherPassLandmarks(int keyframe_id) const;
+  std::optional<std::vector<std::pair<int, int>>> VerifyPassMatches(const Keyframe& keyframe,
+                                                                    const std::vector<std::pair<int, int>>& matches) const;
   absl::Status Finish(Clock::time_point start, Model* out);
   void TrainModelVocabulary();
   void CompactLandmarks();
@@ -1113,50 +1115,64 @@ std::vector<int> Builder::OtherPassLandmarks(int keyframe_id) const {
   return landmarks;
 }
 
-// Matches each keyframe against the landmarks of the other passes (ModelBuilderOptions::
-// associate_across_passes), verified by PnP RANSAC: the matches must agree on one pose, and
-// that pose must lie near the keyframe's own, so look-alike shelves elsewhere do not merge.
-void Builder::AssociateAcrossPasses() {
+// The matches of a keyframe to another pass that agree on one pose by PnP RANSAC and
+// refinement, when that pose lies near the keyframe's own (a look-alike shelf elsewhere
+// would need a larger jump); nullopt when they do not.
+std::optional<std::vector<std::pair<int, int>>> Builder::VerifyPassMatches(
+    const Keyframe& keyframe, const std::vector<std::pair<int, int>>& matches) const {
+  std::vector<Eigen::Vector3d> points_world;
+  std::vector<PointObservation> observations;
+  for (const auto& [keypoint, landmark] : matches) {
+    points_world.push_back(model_.landmarks[landmark].position_world);
+    observations.push_back(Observation(keyframe.keypoints[keypoint]));
+  }
+  const int min_inliers = options_.pass_association_min_inliers;
+  const std::optional<PnpEstimate> estimated = PnpRansac(points_world, observations, focal_px_, 3.0, min_inliers, 200);
+  if (!estimated) return std::nullopt;
+  absl::StatusOr<PoseRefinementResult> refined =
+      RefinePose(points_world, observations, estimated->world_from_camera, refinement_, estimated->inlier);
+  if (!refined.ok() || refined->num_inliers < min_inliers) return std::nullopt;
+  if (TranslationDistance(refined->world_from_camera, keyframe.world_from_camera) > options_.pass_association_max_correction_m ||
+      RotationDistanceDeg(refined->world_from_camera, keyframe.world_from_camera) > options_.pass_association_max_correction_deg) {
+    return std::nullopt;
+  }
+  std::vector<std::pair<int, int>> inliers;
+  for (size_t i = 0; i < matches.size(); ++i) {
+    if (refined->inlier[i]) inliers.push_back(matches[i]);
+  }
+  return inliers;
+}
+
+// Matches each keyframe against the landmarks of the other passes through its place
+// (ModelBuilderOptions::associate_across_passes) and merges the verified matches.
+absl::Status Builder::AssociateAcrossPasses() {
   auto scope = times_.Measure("pass_association");
+  const int count = static_cast<int>(model_.keyframes.size());
   int associated_keyframes = 0, merged = 0;
-  for (int k = 0; k < static_cast<int>(model_.keyframes.size()); ++k) {
-    if (k % 50 == 0) progress_.Report(0.9 + 0.02 * k / model_.keyframes.size(), "matching the passes through each place");
+  for (int k = 0; k < count; ++k) {
+    if (k % 50 == 0) {
+      A3D_RETURN_IF_ERROR(progress_.CheckCancelled("build-model"));
+      progress_.Report(0.9 + 0.02 * k / count, absl::StrCat("matching the passes through each place: keyframe ", k, "/", count));
+    }
     const std::vector<int> candidates = OtherPassLandmarks(k);
     if (static_cast<int>(candidates.size()) < options_.pass_association_min_inliers) continue;
-    const Keyframe& keyframe = model_.keyframes[k];
     const std::vector<std::pair<int, int>> matches =
-        MatchByProjection(keyframe, candidates, options_.pass_association_search_radius_px);
+        MatchByProjection(model_.keyframes[k], candidates, options_.pass_association_search_radius_px);
     if (static_cast<int>(matches.size()) < options_.pass_association_min_inliers) continue;
-    std::vector<Eigen::Vector3d> points_world;
-    std::vector<PointObservation> observations;
-    for (const auto& [keypoint, landmark] : matches) {
-      points_world.push_back(model_.landmarks[landmark].position_world);
-      observations.push_back(Observation(keyframe.keypoints[keypoint]));
-    }
-    const std::optional<PnpEstimate> estimated =
-        PnpRansac(points_world, observations, focal_px_, 3.0, options_.pass_association_min_inliers, 200);
-    if (!estimated) continue;
-    absl::StatusOr<PoseRefinementResult> refined =
-        RefinePose(points_world, observations, estimated->world_from_camera, refinement_, estimated->inlier);
-    if (!refined.ok() || refined->num_inliers < options_.pass_association_min_inliers) continue;
-    if (TranslationDistance(refined->world_from_camera, keyframe.world_from_camera) > options_.pass_association_max_correction_m ||
-        RotationDistanceDeg(refined->world_from_camera, keyframe.world_from_camera) > options_.pass_association_max_correction_deg) {
-      continue;
-    }
-    std::vector<std::pair<int, int>> inliers;
-    for (size_t i = 0; i < matches.size(); ++i) {
-      if (refined->inlier[i]) inliers.push_back(matches[i]);
-    }
-    MergeMatchedLandmarks(k, inliers);
+    const std::optional<std::vector<std::pair<int, int>>> verified = VerifyPassMatches(model_.keyframes[k], matches);
+    if (!verified) continue;
+    MergeMatchedLandmarks(k, *verified);
     ++associated_keyframes;
-    merged += static_cast<int>(inliers.size());
+    merged += static_cast<int>(verified->size());
   }
   pass_associations_ = {associated_keyframes, merged};
-  A3D_LOG_INFO("model builder: {} keyframes matched to other passes, {} landmark matches", associated_keyframes, merged);
+  A3D_LOG_INFO("model builder: {} of {} keyframes matched to other passes, {} landmark matches", associated_keyframes, count,
+               merged);
+  return absl::OkStatus();
 }
 
 absl::Status Builder::Finish(Clock::time_point start, Model* out) {
-  if (options_.associate_across_passes) AssociateAcrossPasses();
+  if (options_.associate_across_passes) A3D_RETURN_IF_ERROR(AssociateAcrossPasses());
   progress_.Report(0.92, "global bundle adjustment");
   if (options_.global_bundle_adjustment && model_.keyframes.size() > 1) {
     std::vector<int> all;
