@@ -1,9 +1,10 @@
 # Model building: RGB-D SLAM with SIFT landmarks, local bundle adjustment, loop closure.
 # Ceres and OpenCV stay PRIVATE.
+# PnP RANSAC (OpenCV) sits here too: pose estimation for the builder and the localizer.
 a3d_module(NAME slam_optimization
-  SOURCES optimization.cc
+  SOURCES optimization.cc pnp.cc
   PUBLIC_DEPS a3d_geometry Eigen3::Eigen
-  PRIVATE_DEPS Ceres::ceres)
+  PRIVATE_DEPS Ceres::ceres opencv_core opencv_calib3d)
 
 # The model (keyframes, landmarks, retrieval index, trajectory) and its folder format.
 a3d_module(NAME slam_model
@@ -11,8 +12,8 @@ a3d_module(NAME slam_model
   PUBLIC_DEPS a3d_features a3d_scan nlohmann_json::nlohmann_json)
 
 a3d_test(NAME slam_optimization_test
-  SOURCES optimization_test.cc
-  DEPS a3d_slam_optimization)
+  SOURCES optimization_test.cc pnp_test.cc
+  DEPS a3d_slam_optimization a3d_camera)
 if(TARGET slam_optimization_test)
   target_compile_definitions(slam_optimization_test PRIVATE
                              A3D_SLAM_TESTDATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/testdata")

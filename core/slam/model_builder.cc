@@ -17,6 +17,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/slam/depth_odometry.h"
 #include "core/slam/frame_source.h"
+#include "core/slam/pnp.h"
 #include "core/util/logging.h"
 #include "core/util/status.h"
 
@@ -112,47 +113,6 @@ class KeypointGrid {
   int cell_px_, columns_, rows_;
   std::vector<std::vector<int>> cells_;
 };
-
-struct PnpEstimate {
-  Rigid3d world_from_camera;
-  std::vector<bool> inlier;  // per 2D-3D match; what RefinePose starts from
-};
-
-// PnP RANSAC (OpenCV, AP3P minimal solver) on normalized image coordinates; nullopt when
-// fewer than `min_inliers` agree within `threshold_px`.
-std::optional<PnpEstimate> PnpRansac(const std::vector<Eigen::Vector3d>& points_world,
-                                 const std::vector<PointObservation>& observations, double focal_px,
-                                 double threshold_px, int min_inliers, int iterations) {
-  if (static_cast<int>(points_world.size()) < std::max(4, min_inliers)) return std::nullopt;
-  std::vector<cv::Point3d> object_points;
-  std::vector<cv::Point2d> image_points;
-  object_points.reserve(points_world.size());
-  image_points.reserve(points_world.size());
-  for (size_t i = 0; i < points_world.size(); ++i) {
-    object_points.emplace_back(points_world[i].x(), points_world[i].y(), points_world[i].z());
-    image_points.emplace_back(observations[i].normalized.x(), observations[i].normalized.y());
-  }
-  cv::Mat rvec, tvec;
-  std::vector<int> inliers;
-  try {
-    if (!cv::solvePnPRansac(object_points, image_points, cv::Mat::eye(3, 3, CV_64F), cv::noArray(), rvec, tvec, false,
-                            iterations, threshold_px / focal_px, 0.999, inliers, cv::SOLVEPNP_AP3P)) {
-      return std::nullopt;
-    }
-  } catch (const cv::Exception&) {
-    return std::nullopt;
-  }
-  if (static_cast<int>(inliers.size()) < min_inliers) return std::nullopt;
-  cv::Mat rotation_cv;
-  cv::Rodrigues(rvec, rotation_cv);
-  Eigen::Matrix3d rotation;
-  cv::cv2eigen(rotation_cv, rotation);
-  const Rigid3d camera_from_world(Eigen::Quaterniond(rotation),
-                                  Eigen::Vector3d(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2)));
-  PnpEstimate estimate{camera_from_world.Inverse(), std::vector<bool>(points_world.size(), false)};
-  for (int index : inliers) estimate.inlier[index] = true;
-  return estimate;
-}
 
 // The descriptors of a keyframe's keypoints that carry a live landmark, with the landmark
 // of each row: what relocalization and loop verification match against (half the rows of
