@@ -1,8 +1,8 @@
 # core/: the pure algorithm library, one target per module, in this order (each links only
 # earlier ones; see docs/architecture.md):
 #   util -> geometry -> camera -> scan -> capture -> importers -> mesh -> raycast -> features ->
-#   slam -> fusion -> eval -> sim
-foreach(module util geometry camera scan capture importers mesh raycast features slam fusion eval sim)
+#   slam -> localization -> fusion -> eval -> sim
+foreach(module util geometry camera scan capture importers mesh raycast features slam localization fusion eval sim)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()
@@ -12,6 +12,11 @@ endforeach()
 # later modules, so it is defined here (test-only links; the library order is unchanged).
 if(TARGET a3d_slam AND TARGET a3d_sim)
   a3d_test(NAME slam_model_builder_test
-    SOURCES slam/model_builder_test.cc scan/scan_testing.cc
+    SOURCES slam/model_builder_test.cc slam/revisit_scan_testing.cc scan/scan_testing.cc
     DEPS a3d_slam a3d_sim a3d_eval opencv_core opencv_imgcodecs)
+endif()
+if(TARGET a3d_localization AND TARGET a3d_sim)
+  a3d_test(NAME localizer_test
+    SOURCES localization/localizer_test.cc slam/revisit_scan_testing.cc
+    DEPS a3d_localization a3d_slam a3d_sim a3d_eval)
 endif()

@@ -1,0 +1,254 @@
+#include "core/localization/localizer.h"
+
+#include <algorithm>
+#include <optional>
+#include <utility>
+
+#include <opencv2/core.hpp>
+#include <opencv2/video/tracking.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "core/slam/optimization.h"
+#include "core/slam/pnp.h"
+
+namespace a3d::localization {
+
+std::string_view FrameStatusName(FrameStatus status) {
+  switch (status) {
+    case FrameStatus::kTracked:
+      return "tracked";
+    case FrameStatus::kRelocalized:
+      return "relocalized";
+    case FrameStatus::kLost:
+      return "lost";
+  }
+  return "lost";
+}
+
+namespace {
+
+// A landmark followed from frame to frame, at its pixel in the last frame.
+struct FollowedLandmark {
+  int landmark = 0;
+  cv::Point2f pixel;
+};
+
+// 2D-3D matches with the landmark of each, ready for PnP and refinement.
+struct Correspondences {
+  std::vector<int> landmarks;
+  std::vector<cv::Point2f> pixels;
+  std::vector<Eigen::Vector3d> points_world;
+  std::vector<slam::PointObservation> observations;
+};
+
+cv::Mat WrapGray(const features::GrayImage& image) {
+  return cv::Mat(image.height, image.width, CV_8UC1, const_cast<uint8_t*>(image.pixels.data()));
+}
+
+}  // namespace
+
+struct Localizer::State {
+  const slam::Model* model = nullptr;
+  Camera camera;
+  LocalizerOptions options;
+  slam::PoseRefinementOptions refinement;
+
+  // Tracking state.
+  bool have_pose = false;
+  int64_t last_timestamp_ns = 0;
+  Rigid3d last_world_from_camera;
+  Rigid3d velocity;  // previous_from_current of the last two localized frames
+  bool velocity_known = false;
+  std::vector<cv::Mat> previous_pyramid;
+  std::vector<FollowedLandmark> followed;
+
+  // Per keyframe: the descriptor rows that carry a landmark, and those landmarks (built on
+  // first use; a full search matches against a handful of keyframes).
+  std::unordered_map<int, std::pair<features::Descriptors, std::vector<int>>> keyframe_landmarks;
+
+  // Undistorted normalized coordinates (x/z, y/z) of a pixel; nullopt beyond the lens' field.
+  std::optional<Eigen::Vector2d> Normalize(const Eigen::Vector2d& pixel) const {
+    const std::optional<Eigen::Vector3d> ray = camera.PixelToRay(pixel);
+    if (!ray || ray->z() < 0.05) return std::nullopt;
+    return Eigen::Vector2d(ray->head<2>() / ray->z());
+  }
+
+  void Add(int landmark, const Eigen::Vector2d& pixel, Correspondences* out) const {
+    const std::optional<Eigen::Vector2d> normalized = Normalize(pixel);
+    if (!normalized) return;
+    slam::PointObservation observation;
+    observation.normalized = *normalized;
+    out->landmarks.push_back(landmark);
+    out->pixels.emplace_back(static_cast<float>(pixel.x()), static_cast<float>(pixel.y()));
+    out->points_world.push_back(model->landmarks[landmark].position_world);
+    out->observations.push_back(observation);
+  }
+
+  const std::pair<features::Descriptors, std::vector<int>>& LandmarksOf(int keyframe_id) {
+    auto [it, inserted] = keyframe_landmarks.try_emplace(keyframe_id);
+    if (!inserted) return it->second;
+    const slam::Keyframe& keyframe = model->keyframes[keyframe_id];
+    std::vector<int> rows;
+    for (int k = 0; k < static_cast<int>(keyframe.landmark_of_keypoint.size()); ++k) {
+      if (keyframe.landmark_of_keypoint[k] >= 0) rows.push_back(k);
+    }
+    it->second.first.resize(static_cast<Eigen::Index>(rows.size()), 128);
+    for (size_t i = 0; i < rows.size(); ++i) {
+      it->second.first.row(static_cast<Eigen::Index>(i)) = keyframe.descriptors.row(rows[i]);
+      it->second.second.push_back(keyframe.landmark_of_keypoint[rows[i]]);
+    }
+    return it->second;
+  }
+
+  // The refined pose and its inlier flags when at least `min_inliers` fit.
+  std::optional<slam::PoseRefinementResult> Refine(const Correspondences& c, const Rigid3d& initial,
+                                                   const std::vector<bool>& initial_inlier, int min_inliers) const {
+    absl::StatusOr<slam::PoseRefinementResult> refined =
+        slam::RefinePose(c.points_world, c.observations, initial, refinement, initial_inlier);
+    if (!refined.ok() || refined->num_inliers < min_inliers) return std::nullopt;
+    return *std::move(refined);
+  }
+
+  void KeepInliers(const Correspondences& c, const std::vector<bool>& inlier) {
+    followed.clear();
+    for (size_t i = 0; i < c.landmarks.size(); ++i) {
+      if (inlier[i]) followed.push_back({c.landmarks[i], c.pixels[i]});
+    }
+  }
+
+  // Follows the previous frame's landmarks into `pyramid` from their predicted pixels.
+  std::optional<FrameLocalization> Track(const std::vector<cv::Mat>& pyramid, const Rigid3d& predicted) {
+    if (followed.empty() || previous_pyramid.empty()) return std::nullopt;
+    const Rigid3d camera_from_world = predicted.Inverse();
+    std::vector<cv::Point2f> previous_pixels, next_pixels;
+    for (const FollowedLandmark& f : followed) {
+      previous_pixels.push_back(f.pixel);
+      const std::optional<Eigen::Vector2d> guess = camera.Project(camera_from_world * model->landmarks[f.landmark].position_world);
+      next_pixels.push_back(guess ? cv::Point2f(static_cast<float>(guess->x()), static_cast<float>(guess->y())) : f.pixel);
+    }
+    std::vector<uchar> status;
+    std::vector<float> error;
+    const cv::Size window(options.klt_window_px, options.klt_window_px);
+    cv::calcOpticalFlowPyrLK(previous_pyramid, pyramid, previous_pixels, next_pixels, status, error, window,
+                             options.klt_pyramid_levels,
+                             cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.03),
+                             cv::OPTFLOW_USE_INITIAL_FLOW);
+    Correspondences c;
+    for (size_t i = 0; i < followed.size(); ++i) {
+      const Eigen::Vector2d pixel(next_pixels[i].x, next_pixels[i].y);
+      if (status[i] && camera.IsInImage(pixel)) Add(followed[i].landmark, pixel, &c);
+    }
+    if (static_cast<int>(c.landmarks.size()) < options.tracking_min_inliers) return std::nullopt;
+    const std::optional<slam::PoseRefinementResult> refined = Refine(c, predicted, {}, options.tracking_min_inliers);
+    if (!refined) return std::nullopt;
+    KeepInliers(c, refined->inlier);
+    return FrameLocalization{0, FrameStatus::kTracked, refined->world_from_camera, refined->num_inliers,
+                             static_cast<int>(c.landmarks.size())};
+  }
+
+  // SIFT, retrieval, descriptor matches to the candidates' landmarks, PnP RANSAC, refinement.
+  absl::StatusOr<std::optional<FrameLocalization>> Search(const features::GrayImage& image) {
+    absl::StatusOr<features::FrameFeatures> features = features::ExtractSift(image, nullptr, options.sift);
+    if (!features.ok()) return features.status();
+    if (features->keypoints.empty()) return std::optional<FrameLocalization>();
+    const features::BowVector bow = model->vocabulary.Transform(features->descriptors);
+    Correspondences c;
+    std::vector<bool> keypoint_used(features->keypoints.size(), false);
+    for (const features::ImageQueryResult& candidate : model->database.Query(bow, options.retrieval_candidates)) {
+      const auto& [descriptors, landmarks] = LandmarksOf(candidate.image_id);
+      if (landmarks.empty()) continue;
+      for (const features::DescriptorMatch& match : features::MatchDescriptors(features->descriptors, descriptors, options.match_ratio)) {
+        if (keypoint_used[match.query]) continue;
+        keypoint_used[match.query] = true;
+        Add(landmarks[match.train], features->keypoints[match.query].pixel.cast<double>(), &c);
+      }
+    }
+    const std::optional<slam::PnpEstimate> estimate =
+        slam::PnpRansac(c.points_world, c.observations, camera.fx, options.ransac_threshold_px, options.min_inliers,
+                        options.ransac_iterations);
+    if (!estimate) return std::optional<FrameLocalization>();
+    const std::optional<slam::PoseRefinementResult> refined =
+        Refine(c, estimate->world_from_camera, estimate->inlier, options.min_inliers);
+    if (!refined) return std::optional<FrameLocalization>();
+    KeepInliers(c, refined->inlier);
+    return std::optional<FrameLocalization>(FrameLocalization{0, FrameStatus::kRelocalized, refined->world_from_camera,
+                                                              refined->num_inliers, static_cast<int>(c.landmarks.size())});
+  }
+};
+
+Localizer::Localizer(const slam::Model* model, const Camera& scene_camera, const LocalizerOptions& options)
+    : state_(std::make_unique<State>()) {
+  state_->model = model;
+  state_->camera = scene_camera;
+  state_->options = options;
+  state_->refinement.residuals.focal_px = std::abs(scene_camera.fx);
+  state_->refinement.residuals.use_depth = false;
+  state_->refinement.outlier_px = options.outlier_px;
+}
+
+Localizer::~Localizer() = default;
+
+absl::StatusOr<std::unique_ptr<Localizer>> Localizer::Create(const slam::Model* model, const Camera& scene_camera,
+                                                             const LocalizerOptions& options) {
+  if (model == nullptr) return absl::InvalidArgumentError("localizer: no model");
+  if (absl::Status valid = scene_camera.Validate(); !valid.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("localizer: scene camera: ", valid.message()));
+  }
+  if (model->keyframes.empty() || model->landmarks.empty()) {
+    return absl::InvalidArgumentError("localizer: the model has no keyframes or landmarks to localize against");
+  }
+  if (model->vocabulary.empty() || model->database.size() == 0) {
+    return absl::InvalidArgumentError("localizer: the model has no retrieval index (vocabulary and image database)");
+  }
+  if (options.min_inliers < 4 || options.tracking_min_inliers < 4) {
+    return absl::InvalidArgumentError("localizer: min_inliers and tracking_min_inliers must be at least 4");
+  }
+  return std::unique_ptr<Localizer>(new Localizer(model, scene_camera, options));
+}
+
+absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage& image, int64_t timestamp_ns) {
+  State& s = *state_;
+  if (image.width != s.camera.width || image.height != s.camera.height ||
+      image.pixels.size() != static_cast<size_t>(image.width) * image.height) {
+    return absl::InvalidArgumentError(absl::StrCat("localizer: frame at ", timestamp_ns, " ns is ", image.width, "x",
+                                                   image.height, ", the scene camera ", s.camera.width, "x",
+                                                   s.camera.height));
+  }
+  if (s.have_pose && timestamp_ns <= s.last_timestamp_ns) {
+    return absl::InvalidArgumentError(absl::StrCat("localizer: frame timestamps must increase (", timestamp_ns,
+                                                   " ns after ", s.last_timestamp_ns, " ns)"));
+  }
+  std::vector<cv::Mat> pyramid;
+  if (s.options.tracking) {
+    cv::buildOpticalFlowPyramid(WrapGray(image), pyramid, cv::Size(s.options.klt_window_px, s.options.klt_window_px),
+                                s.options.klt_pyramid_levels);
+  }
+  std::optional<FrameLocalization> result;
+  if (s.options.tracking && s.have_pose) {
+    const Rigid3d predicted = s.velocity_known ? s.last_world_from_camera * s.velocity : s.last_world_from_camera;
+    result = s.Track(pyramid, predicted);
+  }
+  if (!result) {
+    absl::StatusOr<std::optional<FrameLocalization>> searched = s.Search(image);
+    if (!searched.ok()) return searched.status();
+    result = *searched;
+  }
+  s.previous_pyramid = std::move(pyramid);
+  if (!result) {
+    s.have_pose = false;
+    s.velocity_known = false;
+    s.followed.clear();
+    FrameLocalization lost;
+    lost.timestamp_ns = timestamp_ns;
+    return lost;
+  }
+  result->timestamp_ns = timestamp_ns;
+  s.velocity_known = s.have_pose;
+  if (s.have_pose) s.velocity = s.last_world_from_camera.Inverse() * result->world_from_camera;
+  s.have_pose = true;
+  s.last_timestamp_ns = timestamp_ns;
+  s.last_world_from_camera = result->world_from_camera;
+  return *result;
+}
+
+}  // namespace a3d::localization

@@ -1,0 +1,73 @@
+#pragma once
+// Localization of scene-camera frames (eye-tracking glasses) in a built model: the first
+// part of the localize-recording stage (issue 7). Frames come in time order; each is
+//   - tracked: the landmarks matched in the previous frame are followed by Lucas-Kanade
+//     flow from where the constant-velocity prediction puts them, and the pose is refined
+//     on them (no feature extraction, which is what makes it fast), or
+//   - relocalized (a full search) when there is no previous pose or tracking degraded:
+//     SIFT, a few candidate keyframes from the model's retrieval index, 2D-3D matches to
+//     their landmarks, PnP RANSAC and refinement, or
+//   - lost, when neither finds enough inliers (the pose is then not invented).
+// Pixels are turned into rays through the scene camera's own model (Camera::PixelToRay),
+// so the wide-angle fisheye of the glasses needs no undistorted copy of the image.
+
+#include <cstdint>
+#include <memory>
+#include <string_view>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/camera/camera.h"
+#include "core/features/features.h"
+#include "core/geometry/rigid3.h"
+#include "core/slam/model.h"
+
+namespace a3d::localization {
+
+enum class FrameStatus { kTracked, kRelocalized, kLost };
+
+// "tracked", "relocalized", "lost".
+std::string_view FrameStatusName(FrameStatus status);
+
+struct LocalizerOptions {
+  features::SiftOptions sift;
+  int retrieval_candidates = 5;     // keyframes whose landmarks a full search matches
+  double match_ratio = 0.8;
+  int min_inliers = 25;             // a full search needs this many PnP inliers
+  double ransac_threshold_px = 4;   // at the image centre (normalized threshold x focal)
+  int ransac_iterations = 300;
+  bool tracking = true;             // false: a full search on every frame (the paper's method)
+  int tracking_min_inliers = 30;    // fewer: tracking degraded, search afresh
+  int klt_window_px = 21;
+  int klt_pyramid_levels = 3;
+  double outlier_px = 4;            // refinement's outlier gate
+};
+
+struct FrameLocalization {
+  int64_t timestamp_ns = 0;
+  FrameStatus status = FrameStatus::kLost;
+  Rigid3d world_from_camera;        // identity when lost
+  int inliers = 0;                  // of the refined pose
+  int matches = 0;                  // 2D-3D matches tried (followed landmarks or descriptor matches)
+};
+
+class Localizer {
+ public:
+  // `model` must outlive the localizer. InvalidArgument when the scene camera does not
+  // validate, or the model has no keyframes or no retrieval index (vocabulary, database).
+  static absl::StatusOr<std::unique_ptr<Localizer>> Create(const slam::Model* model, const Camera& scene_camera,
+                                                           const LocalizerOptions& options);
+
+  // Localizes the next frame (timestamps must increase). InvalidArgument when the image size
+  // differs from the scene camera's or the timestamp goes backwards.
+  absl::StatusOr<FrameLocalization> Localize(const features::GrayImage& image, int64_t timestamp_ns);
+
+  ~Localizer();
+
+ private:
+  struct State;
+  Localizer(const slam::Model* model, const Camera& scene_camera, const LocalizerOptions& options);
+  std::unique_ptr<State> state_;
+};
+
+}  // namespace a3d::localization

@@ -1,0 +1,150 @@
+// The localizer on the builder's revisit scan: every colour frame is localized in the model
+// built from the same scan, with tracking and with a full search per frame (the paper's
+// method), and the poses must agree with the builder's; a blank frame is lost, not given an
+// invented pose, and bad input is refused by name. The fisheye PnP itself is tested in
+// core/slam/pnp_test.cc.
+
+#include "core/localization/localizer.h"
+
+#include <algorithm>
+#include <iostream>
+#include <map>
+#include <vector>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "core/slam/model_builder.h"
+#include "core/slam/revisit_scan_testing.h"
+#include "tests/support/test_support.h"
+
+namespace a3d::localization {
+namespace {
+
+struct Localized {
+  int frames = 0;
+  int localized = 0;
+  int tracked = 0;
+  std::vector<double> position_error_m;  // against the builder's pose of the same frame
+};
+
+Localized LocalizeScan(const RgbdScan& scan, const slam::Model& model, const LocalizerOptions& options) {
+  Localized out;
+  std::map<int64_t, Rigid3d> built;
+  for (const TimedPose& pose : model.trajectory) built[pose.timestamp_ns] = pose.world_from_camera;
+  absl::StatusOr<std::unique_ptr<Localizer>> localizer = Localizer::Create(&model, scan.camera, options);
+  EXPECT_TRUE(localizer.ok()) << localizer.status();
+  if (!localizer.ok()) return out;
+  for (const RgbdFrame& frame : scan.frames) {
+    absl::StatusOr<features::GrayImage> image = features::ReadGrayImage(scan.root / frame.rgb_path);
+    EXPECT_TRUE(image.ok()) << image.status();
+    if (!image.ok()) return out;
+    absl::StatusOr<FrameLocalization> result = (*localizer)->Localize(*image, frame.timestamp_ns);
+    EXPECT_TRUE(result.ok()) << result.status();
+    if (!result.ok()) return out;
+    ++out.frames;
+    if (result->status == FrameStatus::kLost) continue;
+    ++out.localized;
+    out.tracked += result->status == FrameStatus::kTracked;
+    if (auto it = built.find(frame.timestamp_ns); it != built.end()) {
+      out.position_error_m.push_back((it->second.translation - result->world_from_camera.translation).norm());
+    }
+  }
+  std::cout << "localized " << out.localized << " of " << out.frames << " frames, " << out.tracked << " tracked\n";
+  return out;
+}
+
+double Median(std::vector<double> values) {
+  if (values.empty()) return 1e9;
+  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+  return values[values.size() / 2];
+}
+
+class LocalizerTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    temp_ = new testing::TempDir();
+    absl::StatusOr<RgbdScan> scan = slam::GenerateRevisitScan(temp_->path() / "sim");
+    ASSERT_TRUE(scan.ok()) << scan.status();
+    scan_ = new RgbdScan(*std::move(scan));
+    slam::ModelBuilderOptions options;
+    options.vocabulary_training_keyframes = 10;
+    options.loop_min_keyframe_gap = 10;
+    absl::StatusOr<slam::Model> model = slam::BuildModel(*scan_, options, {});
+    ASSERT_TRUE(model.ok()) << model.status();
+    model_ = new slam::Model(*std::move(model));
+  }
+  static void TearDownTestSuite() {
+    delete model_;
+    delete scan_;
+    delete temp_;
+  }
+  static testing::TempDir* temp_;
+  static RgbdScan* scan_;
+  static slam::Model* model_;
+};
+testing::TempDir* LocalizerTest::temp_ = nullptr;
+RgbdScan* LocalizerTest::scan_ = nullptr;
+slam::Model* LocalizerTest::model_ = nullptr;
+
+TEST_F(LocalizerTest, TracksNearlyEveryFrameWhereTheModelPutsIt) {
+  ASSERT_NE(model_, nullptr);
+  const Localized result = LocalizeScan(*scan_, *model_, {});
+  EXPECT_EQ(result.frames, static_cast<int>(scan_->frames.size()));
+  EXPECT_GE(result.localized, 0.95 * result.frames);
+  EXPECT_GE(result.tracked, 0.8 * result.frames) << "most frames should need no full search";
+  // Measured: 327 of 327 localized, 312 tracked, 7.1 mm median from the builder's poses,
+  // against 1.4 mm with a full search per frame: the followed pixels drift with the flow.
+  // Re-anchoring them on the landmarks' keyframe observations is the next step (issue 7).
+  EXPECT_LT(Median(result.position_error_m), 0.01);
+  std::cout << "median position difference to the builder's poses " << Median(result.position_error_m) << " m\n";
+}
+
+TEST_F(LocalizerTest, AFullSearchPerFrameAlsoLocalizes) {
+  ASSERT_NE(model_, nullptr);
+  LocalizerOptions options;
+  options.tracking = false;
+  const Localized result = LocalizeScan(*scan_, *model_, options);
+  EXPECT_EQ(result.tracked, 0);
+  EXPECT_GE(result.localized, 0.9 * result.frames);
+  EXPECT_LT(Median(result.position_error_m), 0.01);
+  std::cout << "median position difference to the builder's poses " << Median(result.position_error_m) << " m\n";
+}
+
+TEST_F(LocalizerTest, ABlankFrameIsLostAndTheNextRealOneIsFoundAgain) {
+  ASSERT_NE(model_, nullptr);
+  absl::StatusOr<std::unique_ptr<Localizer>> localizer = Localizer::Create(model_, scan_->camera, {});
+  ASSERT_TRUE(localizer.ok()) << localizer.status();
+  const RgbdFrame& frame = scan_->frames[10];
+  absl::StatusOr<features::GrayImage> image = features::ReadGrayImage(scan_->root / frame.rgb_path);
+  ASSERT_TRUE(image.ok());
+  features::GrayImage blank = *image;
+  std::fill(blank.pixels.begin(), blank.pixels.end(), 128);
+  absl::StatusOr<FrameLocalization> lost = (*localizer)->Localize(blank, frame.timestamp_ns - 1);
+  ASSERT_TRUE(lost.ok()) << lost.status();
+  EXPECT_EQ(lost->status, FrameStatus::kLost);
+  EXPECT_EQ(FrameStatusName(lost->status), "lost");
+  absl::StatusOr<FrameLocalization> found = (*localizer)->Localize(*image, frame.timestamp_ns);
+  ASSERT_TRUE(found.ok()) << found.status();
+  EXPECT_EQ(found->status, FrameStatus::kRelocalized);
+  EXPECT_GE(found->inliers, 25);
+}
+
+TEST_F(LocalizerTest, BadInputIsRefusedByName) {
+  ASSERT_NE(model_, nullptr);
+  absl::StatusOr<std::unique_ptr<Localizer>> localizer = Localizer::Create(model_, scan_->camera, {});
+  ASSERT_TRUE(localizer.ok());
+  features::GrayImage small{10, 10, std::vector<uint8_t>(100, 0)};
+  absl::StatusOr<FrameLocalization> wrong_size = (*localizer)->Localize(small, 1);
+  EXPECT_EQ(wrong_size.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(wrong_size.status().message()), ::testing::HasSubstr("10x10"));
+
+  slam::Model no_index;
+  no_index.keyframes = model_->keyframes;
+  no_index.landmarks = model_->landmarks;
+  absl::StatusOr<std::unique_ptr<Localizer>> refused = Localizer::Create(&no_index, scan_->camera, {});
+  EXPECT_THAT(std::string(refused.status().message()), ::testing::HasSubstr("retrieval index"));
+}
+
+}  // namespace
+}  // namespace a3d::localization
