@@ -27,10 +27,13 @@ std::string_view FrameStatusName(FrameStatus status) {
 
 namespace {
 
-// A landmark followed from frame to frame, at its pixel in the last frame.
+// A landmark followed from frame to frame, at its pixel in the anchor frame (the last full
+// search). Flow runs from the anchor, not from the previous frame, so pixel errors do not
+// accumulate from frame to frame; when the view has moved too far from the anchor for the
+// flow, too few landmarks fit and a full search sets a new anchor.
 struct FollowedLandmark {
   int landmark = 0;
-  cv::Point2f pixel;
+  cv::Point2f anchor_pixel;
 };
 
 // 2D-3D matches with the landmark of each, ready for PnP and refinement.
@@ -59,8 +62,9 @@ struct Localizer::State {
   Rigid3d last_world_from_camera;
   Rigid3d velocity;  // previous_from_current of the last two localized frames
   bool velocity_known = false;
-  std::vector<cv::Mat> previous_pyramid;
+  std::vector<cv::Mat> anchor_pyramid;
   std::vector<FollowedLandmark> followed;
+  int frames_since_anchor = 0;
 
   // Per keyframe: the descriptor rows that carry a landmark, and those landmarks (built on
   // first use; a full search matches against a handful of keyframes).
@@ -109,39 +113,47 @@ struct Localizer::State {
     return *std::move(refined);
   }
 
-  void KeepInliers(const Correspondences& c, const std::vector<bool>& inlier) {
+  // The inliers of a full search become the landmarks followed from this (anchor) frame.
+  void Anchor(const Correspondences& c, const std::vector<bool>& inlier) {
     followed.clear();
     for (size_t i = 0; i < c.landmarks.size(); ++i) {
       if (inlier[i]) followed.push_back({c.landmarks[i], c.pixels[i]});
     }
   }
 
-  // Follows the previous frame's landmarks into `pyramid` from their predicted pixels.
+  // Follows the anchor frame's landmarks into `pyramid`, starting from their predicted pixels.
   std::optional<FrameLocalization> Track(const std::vector<cv::Mat>& pyramid, const Rigid3d& predicted) {
-    if (followed.empty() || previous_pyramid.empty()) return std::nullopt;
+    if (followed.empty() || anchor_pyramid.empty()) return std::nullopt;
     const Rigid3d camera_from_world = predicted.Inverse();
-    std::vector<cv::Point2f> previous_pixels, next_pixels;
+    std::vector<cv::Point2f> anchor_pixels, next_pixels;
     for (const FollowedLandmark& f : followed) {
-      previous_pixels.push_back(f.pixel);
+      anchor_pixels.push_back(f.anchor_pixel);
       const std::optional<Eigen::Vector2d> guess = camera.Project(camera_from_world * model->landmarks[f.landmark].position_world);
-      next_pixels.push_back(guess ? cv::Point2f(static_cast<float>(guess->x()), static_cast<float>(guess->y())) : f.pixel);
+      next_pixels.push_back(guess ? cv::Point2f(static_cast<float>(guess->x()), static_cast<float>(guess->y())) : f.anchor_pixel);
     }
     std::vector<uchar> status;
     std::vector<float> error;
     const cv::Size window(options.klt_window_px, options.klt_window_px);
-    cv::calcOpticalFlowPyrLK(previous_pyramid, pyramid, previous_pixels, next_pixels, status, error, window,
+    cv::calcOpticalFlowPyrLK(anchor_pyramid, pyramid, anchor_pixels, next_pixels, status, error, window,
                              options.klt_pyramid_levels,
                              cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.03),
                              cv::OPTFLOW_USE_INITIAL_FLOW);
     Correspondences c;
+    std::vector<FollowedLandmark> candidates;
     for (size_t i = 0; i < followed.size(); ++i) {
       const Eigen::Vector2d pixel(next_pixels[i].x, next_pixels[i].y);
-      if (status[i] && camera.IsInImage(pixel)) Add(followed[i].landmark, pixel, &c);
+      if (!status[i] || !camera.IsInImage(pixel)) continue;
+      const size_t before = c.landmarks.size();
+      Add(followed[i].landmark, pixel, &c);
+      if (c.landmarks.size() > before) candidates.push_back(followed[i]);
     }
     if (static_cast<int>(c.landmarks.size()) < options.tracking_min_inliers) return std::nullopt;
     const std::optional<slam::PoseRefinementResult> refined = Refine(c, predicted, {}, options.tracking_min_inliers);
     if (!refined) return std::nullopt;
-    KeepInliers(c, refined->inlier);
+    followed.clear();
+    for (size_t i = 0; i < candidates.size(); ++i) {
+      if (refined->inlier[i]) followed.push_back(candidates[i]);
+    }
     return FrameLocalization{0, FrameStatus::kTracked, refined->world_from_camera, refined->num_inliers,
                              static_cast<int>(c.landmarks.size())};
   }
@@ -170,7 +182,7 @@ struct Localizer::State {
     const std::optional<slam::PoseRefinementResult> refined =
         Refine(c, estimate->world_from_camera, estimate->inlier, options.min_inliers);
     if (!refined) return std::optional<FrameLocalization>();
-    KeepInliers(c, refined->inlier);
+    Anchor(c, refined->inlier);
     return std::optional<FrameLocalization>(FrameLocalization{0, FrameStatus::kRelocalized, refined->world_from_camera,
                                                               refined->num_inliers, static_cast<int>(c.landmarks.size())});
   }
@@ -224,7 +236,7 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
                                 s.options.klt_pyramid_levels);
   }
   std::optional<FrameLocalization> result;
-  if (s.options.tracking && s.have_pose) {
+  if (s.options.tracking && s.have_pose && s.frames_since_anchor < s.options.max_frames_per_anchor) {
     const Rigid3d predicted = s.velocity_known ? s.last_world_from_camera * s.velocity : s.last_world_from_camera;
     result = s.Track(pyramid, predicted);
   }
@@ -232,8 +244,12 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
     absl::StatusOr<std::optional<FrameLocalization>> searched = s.Search(image);
     if (!searched.ok()) return searched.status();
     result = *searched;
+    if (result) {
+      s.anchor_pyramid = std::move(pyramid);
+      s.frames_since_anchor = 0;
+    }
   }
-  s.previous_pyramid = std::move(pyramid);
+  ++s.frames_since_anchor;
   if (!result) {
     s.have_pose = false;
     s.velocity_known = false;

@@ -38,6 +38,9 @@ struct LocalizerOptions {
   int ransac_iterations = 300;
   bool tracking = true;             // false: a full search on every frame (the paper's method)
   int tracking_min_inliers = 30;    // fewer: tracking degraded, search afresh
+  // A full search at least every this many frames: the flow from the anchor frame loses
+  // accuracy as the view moves away from it.
+  int max_frames_per_anchor = 10;
   int klt_window_px = 21;
   int klt_pyramid_levels = 3;
   double outlier_px = 4;            // refinement's outlier gate

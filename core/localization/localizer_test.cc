@@ -93,9 +93,10 @@ TEST_F(LocalizerTest, TracksNearlyEveryFrameWhereTheModelPutsIt) {
   EXPECT_EQ(result.frames, static_cast<int>(scan_->frames.size()));
   EXPECT_GE(result.localized, 0.95 * result.frames);
   EXPECT_GE(result.tracked, 0.8 * result.frames) << "most frames should need no full search";
-  // Measured: 327 of 327 localized, 312 tracked, 7.1 mm median from the builder's poses,
-  // against 1.4 mm with a full search per frame: the followed pixels drift with the flow.
-  // Re-anchoring them on the landmarks' keyframe observations is the next step (issue 7).
+  // Measured (this 15 Hz scan, so twice the motion per frame of a 30 Hz recording): 327 of
+  // 327 localized, 288 tracked, 2.7 mm median from the builder's poses, against 1.4 mm with
+  // a full search per frame. Flow from the previous frame (not the anchor) gave 7.1 mm; a
+  // full search every 5 / 30 frames instead of 10 gives 1.9 / 4.8 mm with 259 / 303 tracked.
   EXPECT_LT(Median(result.position_error_m), 0.01);
   std::cout << "median position difference to the builder's poses " << Median(result.position_error_m) << " m\n";
 }
