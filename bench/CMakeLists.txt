@@ -31,6 +31,14 @@ if(TARGET a3d_slam)
   target_link_libraries(slam_bench PRIVATE a3d_slam a3d_eval CLI11::CLI11 nlohmann_json::nlohmann_json)
 endif()
 
+# The localizer on one ETG recording against a built model (issue 7):
+# build/bench/localization_bench --model DIR --recording DIR [--no-tracking]; JSON on stdout.
+if(TARGET a3d_localization)
+  add_executable(localization_bench localization_bench.cc)
+  target_link_libraries(localization_bench PRIVATE a3d_localization a3d_slam_model a3d_capture a3d_scan a3d_util
+                        CLI11::CLI11 nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_videoio)
+endif()
+
 # TSDF fusion on one scan (integration ms/frame, extraction, memory, distance to a peer or
 # true mesh): build/bench/fusion_bench --scan DIR [...]; JSON on stdout. The Open3D peer is
 # bench/fusion_peer.py (Debian's python3-open3d).

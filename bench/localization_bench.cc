@@ -1,0 +1,111 @@
+// The localizer on one ETG recording against a built model (issue 7): frames per second,
+// ms per frame, and how many frames were tracked, relocalized and lost. Prints one JSON
+// object. With --trajectory-out the localized poses are written as TUM, which a3d-eval
+// scores as OUT/localization/<participant>/camera_trajectory.txt (with the model's scan
+// trajectory as OUT/slam/trajectory.txt for the alignment).
+//
+//   build/bench/localization_bench --model MODEL_DIR --recording RECORDING_DIR
+//                                  [--no-tracking] [--max-frames N] [--trajectory-out FILE]
+//
+// Decoding is timed apart from localization (the video is decoded in the same thread here).
+
+#include <algorithm>
+#include <chrono>
+#include <iostream>
+#include <vector>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+
+#include "core/capture/recording_io.h"
+#include "core/localization/localizer.h"
+#include "core/scan/tum_format.h"
+#include "core/slam/model.h"
+#include "core/util/file_io.h"
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double Seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+
+int Fail(const std::string& message) {
+  std::cerr << "localization_bench: " << message << "\n";
+  return 1;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"localization_bench: the localizer on one ETG recording against a built model"};
+  std::string model_dir, recording_dir, trajectory_out;
+  bool no_tracking = false;
+  int max_frames = 0;
+  app.add_option("--model", model_dir, "Model folder (build-model's model/)")->required();
+  app.add_option("--recording", recording_dir, "Neutral recording folder (a3d-sim's recordings/<participant>)")->required();
+  app.add_flag("--no-tracking", no_tracking, "A full search (SIFT + retrieval + PnP) on every frame: the paper's method");
+  app.add_option("--max-frames", max_frames, "Stop after this many frames (0: all)");
+  app.add_option("--trajectory-out", trajectory_out, "Write the localized poses here (TUM)");
+  CLI11_PARSE(app, argc, argv);
+
+  absl::StatusOr<a3d::slam::Model> model = a3d::slam::ReadModel(model_dir);
+  if (!model.ok()) return Fail(std::string(model.status().message()));
+  absl::StatusOr<a3d::Recording> recording = a3d::ReadNeutralRecording(recording_dir);
+  if (!recording.ok()) return Fail(std::string(recording.status().message()));
+  if (!recording->scene_camera) return Fail("the recording has no scene camera calibration");
+  if (recording->scene_video.video_path.empty()) return Fail("the recording has no scene video");
+  a3d::localization::LocalizerOptions options;
+  options.tracking = !no_tracking;
+  absl::StatusOr<std::unique_ptr<a3d::localization::Localizer>> localizer =
+      a3d::localization::Localizer::Create(&*model, *recording->scene_camera, options);
+  if (!localizer.ok()) return Fail(std::string(localizer.status().message()));
+
+  cv::VideoCapture video(recording->scene_video.video_path.string());
+  if (!video.isOpened()) return Fail("cannot open " + recording->scene_video.video_path.string());
+  const std::vector<int64_t>& timestamps = recording->scene_video.frame_timestamps_ns;
+  std::vector<a3d::TimedPose> poses;
+  int counts[3] = {0, 0, 0};
+  double decode_s = 0, localize_s = 0;
+  std::vector<double> frame_ms;
+  cv::Mat bgr, gray;
+  int frames = 0;
+  for (size_t i = 0; i < timestamps.size() && (max_frames <= 0 || frames < max_frames); ++i) {
+    const Clock::time_point t0 = Clock::now();
+    if (!video.read(bgr)) break;
+    cv::cvtColor(bgr, gray, cv::COLOR_BGR2GRAY);
+    a3d::features::GrayImage image{gray.cols, gray.rows, std::vector<uint8_t>(gray.datastart, gray.dataend)};
+    const Clock::time_point t1 = Clock::now();
+    absl::StatusOr<a3d::localization::FrameLocalization> result = (*localizer)->Localize(image, timestamps[i]);
+    const Clock::time_point t2 = Clock::now();
+    if (!result.ok()) return Fail(std::string(result.status().message()));
+    decode_s += Seconds(t0, t1);
+    localize_s += Seconds(t1, t2);
+    frame_ms.push_back(1000 * Seconds(t1, t2));
+    ++counts[static_cast<int>(result->status)];
+    if (result->status != a3d::localization::FrameStatus::kLost) poses.push_back({timestamps[i], result->world_from_camera});
+    ++frames;
+  }
+  if (!trajectory_out.empty()) {
+    const absl::Status written = a3d::WriteFileAtomically(trajectory_out, a3d::FormatTumTrajectory(poses));
+    if (!written.ok()) return Fail(std::string(written.message()));
+  }
+  std::sort(frame_ms.begin(), frame_ms.end());
+  const nlohmann::json out = {
+      {"recording", recording_dir},
+      {"model", model_dir},
+      {"tracking", options.tracking},
+      {"frames", frames},
+      {"tracked", counts[0]},
+      {"relocalized", counts[1]},
+      {"lost", counts[2]},
+      {"localization_rate", frames > 0 ? static_cast<double>(counts[0] + counts[1]) / frames : 0.0},
+      {"localize_fps", localize_s > 0 ? frames / localize_s : 0.0},
+      {"ms_per_frame_median", frame_ms.empty() ? 0.0 : frame_ms[frame_ms.size() / 2]},
+      {"ms_per_frame_p90", frame_ms.empty() ? 0.0 : frame_ms[frame_ms.size() * 9 / 10]},
+      {"decode_ms_per_frame", frames > 0 ? 1000 * decode_s / frames : 0.0},
+      {"resolution", {recording->scene_camera->width, recording->scene_camera->height}}};
+  std::cout << out.dump(2) << std::endl;
+  return 0;
+}
