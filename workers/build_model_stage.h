@@ -9,8 +9,10 @@
 // and returns them as outputs "model" (a folder), "trajectory" and "summary".
 //
 // Parameters (all optional): loop_closure (bool, true), global_bundle_adjustment (bool,
-// true), local_bundle_adjustment (bool, true), max_features (int, 1500, SIFT keypoints per
-// keyframe), keyframe_max_interval_frames (int, 20), threads (int, 2).
+// true), global_ba_iterations (int, 10), associate_across_passes (bool, true: match every
+// keyframe to the other passes' landmarks before the global BA), local_bundle_adjustment
+// (bool, true), max_features (int, 1500, SIFT keypoints per keyframe),
+// keyframe_max_interval_frames (int, 20), threads (int, 2).
 
 #include "absl/status/statusor.h"
 #include "core/slam/model_builder.h"
