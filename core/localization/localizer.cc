@@ -62,6 +62,21 @@ struct Localizer::State {
   Rigid3d last_world_from_camera;
   Rigid3d velocity;  // previous_from_current of the last two localized frames
   bool velocity_known = false;
+  // The last localized pose, kept across losses for the jump gate.
+  bool have_last_good = false;
+  int64_t last_good_timestamp_ns = 0;
+  Rigid3d last_good_world_from_camera;
+
+  // Whether a full search's pose is within reach of the last localized one (see
+  // LocalizerOptions::max_jump_m).
+  bool WithinReach(const Rigid3d& world_from_camera, int64_t timestamp_ns) const {
+    if (!have_last_good) return true;
+    const double elapsed_s = 1e-9 * static_cast<double>(timestamp_ns - last_good_timestamp_ns);
+    if (elapsed_s > options.jump_gate_horizon_s) return true;
+    const double jump_m = (world_from_camera.translation - last_good_world_from_camera.translation).norm();
+    return jump_m <= options.max_jump_m + options.max_speed_m_s * elapsed_s;
+  }
+
   std::vector<cv::Mat> anchor_pyramid;
   std::vector<FollowedLandmark> followed;
   int frames_since_anchor = 0;
@@ -244,6 +259,10 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
     absl::StatusOr<std::optional<FrameLocalization>> searched = s.Search(image);
     if (!searched.ok()) return searched.status();
     result = *searched;
+    if (result && !s.WithinReach(result->world_from_camera, timestamp_ns)) {
+      result.reset();  // a look-alike place: reported lost rather than placed there
+      s.followed.clear();
+    }
     if (result) {
       s.anchor_pyramid = std::move(pyramid);
       s.frames_since_anchor = 0;
@@ -264,6 +283,9 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
   s.have_pose = true;
   s.last_timestamp_ns = timestamp_ns;
   s.last_world_from_camera = result->world_from_camera;
+  s.have_last_good = true;
+  s.last_good_timestamp_ns = timestamp_ns;
+  s.last_good_world_from_camera = result->world_from_camera;
   return *result;
 }
 

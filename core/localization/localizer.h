@@ -44,6 +44,13 @@ struct LocalizerOptions {
   int klt_window_px = 21;
   int klt_pyramid_levels = 3;
   double outlier_px = 4;            // refinement's outlier gate
+  // A full search may not move the camera farther from the last localized pose than a
+  // person can have carried it: max_jump_m + max_speed_m_s * time since then. Look-alike
+  // packages elsewhere in the shop can give a consistent PnP pose metres away. After
+  // jump_gate_horizon_s without a pose, any place is allowed again.
+  double max_jump_m = 0.5;
+  double max_speed_m_s = 1.5;
+  double jump_gate_horizon_s = 2.0;
 };
 
 struct FrameLocalization {

@@ -131,6 +131,32 @@ TEST_F(LocalizerTest, ABlankFrameIsLostAndTheNextRealOneIsFoundAgain) {
   EXPECT_GE(found->inliers, 25);
 }
 
+// A frame from the other end of the aisle 0.1 s after a localized one would mean the
+// camera jumped metres: refused (lost). Three seconds later the same frame is accepted.
+TEST_F(LocalizerTest, AJumpNoPersonCouldMakeIsRefused) {
+  ASSERT_NE(model_, nullptr);
+  const RgbdFrame& here = scan_->frames[5];
+  const RgbdFrame* far = nullptr;
+  const Eigen::Vector3d here_position = model_->trajectory[5].world_from_camera.translation;
+  for (size_t i = 0; i < model_->trajectory.size(); ++i) {
+    if ((model_->trajectory[i].world_from_camera.translation - here_position).norm() > 1.5) {
+      far = &scan_->frames[i];
+      break;
+    }
+  }
+  ASSERT_NE(far, nullptr) << "the revisit scan walks 2.5 m";
+  absl::StatusOr<features::GrayImage> here_image = features::ReadGrayImage(scan_->root / here.rgb_path);
+  absl::StatusOr<features::GrayImage> far_image = features::ReadGrayImage(scan_->root / far->rgb_path);
+  ASSERT_TRUE(here_image.ok() && far_image.ok());
+  LocalizerOptions options;
+  options.tracking = false;  // every frame a full search, so the gate decides
+  absl::StatusOr<std::unique_ptr<Localizer>> localizer = Localizer::Create(model_, scan_->camera, options);
+  ASSERT_TRUE(localizer.ok());
+  ASSERT_EQ((*localizer)->Localize(*here_image, 1'000'000'000)->status, FrameStatus::kRelocalized);
+  EXPECT_EQ((*localizer)->Localize(*far_image, 1'100'000'000)->status, FrameStatus::kLost);
+  EXPECT_EQ((*localizer)->Localize(*far_image, 4'000'000'000)->status, FrameStatus::kRelocalized);
+}
+
 TEST_F(LocalizerTest, BadInputIsRefusedByName) {
   ASSERT_NE(model_, nullptr);
   absl::StatusOr<std::unique_ptr<Localizer>> localizer = Localizer::Create(model_, scan_->camera, {});
