@@ -25,13 +25,12 @@ std::vector<DirectionSample> FillGaps(std::vector<DirectionSample> samples, doub
         Ms(samples[i].timestamp_ns - samples[previous_valid].timestamp_ns) <= max_gap_ms) {
       const DirectionSample& a = samples[previous_valid];
       const DirectionSample& b = samples[i];
-      const Eigen::Quaterniond qa = Eigen::Quaterniond::Identity();
-      const Eigen::Quaterniond qb = Eigen::Quaterniond::FromTwoVectors(a.direction_world, b.direction_world);
+      const Eigen::Quaterniond a_to_b = Eigen::Quaterniond::FromTwoVectors(a.direction_world, b.direction_world);
       for (int j = previous_valid + 1; j < i; ++j) {
         const double s = static_cast<double>(samples[j].timestamp_ns - a.timestamp_ns) /
                          static_cast<double>(b.timestamp_ns - a.timestamp_ns);
         samples[j].valid = true;
-        samples[j].direction_world = (qa.slerp(s, qb) * a.direction_world).normalized();
+        samples[j].direction_world = (Eigen::Quaterniond::Identity().slerp(s, a_to_b) * a.direction_world).normalized();
       }
     }
     previous_valid = i;

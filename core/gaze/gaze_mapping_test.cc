@@ -4,6 +4,8 @@
 
 #include "core/gaze/gaze_mapping.h"
 
+#include "core/camera/camera_testing.h"
+
 #include <cmath>
 
 #include <Eigen/Geometry>
@@ -28,18 +30,6 @@ std::unique_ptr<RaycastScene> WallWithPanel() {
   absl::StatusOr<std::unique_ptr<RaycastScene>> scene = RaycastScene::Create(vertices, faces);
   EXPECT_TRUE(scene.ok()) << scene.status();
   return *std::move(scene);
-}
-
-Camera Fisheye() {
-  Camera camera;
-  camera.model = CameraModelType::kOpenCvFisheye;
-  camera.width = 1280;
-  camera.height = 960;
-  camera.fx = camera.fy = 560;
-  camera.cx = 639.5;
-  camera.cy = 479.5;
-  camera.distortion = {0.03, -0.01, 0.002, -0.0005};
-  return camera;
 }
 
 GazeSample Sample(int64_t t_ns, const Eigen::Vector2d& pixel, bool valid = true) {
@@ -70,7 +60,7 @@ TEST(MapGaze, TheNearestSurfaceIsHitSoTheOccluderWins) {
 
 TEST(MapGaze, ThroughTheFisheyeTheGazedPointComesBack) {
   const std::unique_ptr<RaycastScene> scene = WallWithPanel();
-  const Camera camera = Fisheye();
+  const Camera camera = testing::SimSceneFisheye();
   const Rigid3d world_from_camera(Eigen::Quaterniond(Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitY())),
                                   Eigen::Vector3d(0.3, -0.2, 0.0));
   const std::vector<TimedPose> poses = {{0, world_from_camera}, {33'333'333, world_from_camera}};

@@ -11,23 +11,11 @@
 
 #include <Eigen/Geometry>
 
-#include "core/camera/camera.h"
+#include "core/camera/camera_testing.h"
 #include "gtest/gtest.h"
 
 namespace a3d::slam {
 namespace {
-
-Camera SceneCamera() {
-  Camera camera;
-  camera.model = CameraModelType::kOpenCvFisheye;
-  camera.width = 1280;
-  camera.height = 960;
-  camera.fx = camera.fy = 560;
-  camera.cx = 639.5;
-  camera.cy = 479.5;
-  camera.distortion = {0.03, -0.01, 0.002, -0.0005};
-  return camera;
-}
 
 struct Matches {
   std::vector<Eigen::Vector3d> points_world;
@@ -66,7 +54,7 @@ double AngleDeg(const Rigid3d& a, const Rigid3d& b) {
 
 TEST(PnpRansac, RecoversTheScenePoseThroughTheFisheyeDespiteWrongMatches) {
   std::mt19937 rng(7);
-  const Camera camera = SceneCamera();
+  const Camera camera = testing::SimSceneFisheye();
   const Rigid3d world_from_camera(
       Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.2, 1.0, -0.3).normalized())),
       Eigen::Vector3d(3.0, 1.5, 1.6));
@@ -104,7 +92,7 @@ TEST(PnpRansac, RecoversTheScenePoseThroughTheFisheyeDespiteWrongMatches) {
 // why the localizer must normalize through Camera::PixelToRay.
 TEST(PnpRansac, IgnoringTheFisheyeDistortionLosesThePose) {
   std::mt19937 rng(7);
-  const Camera camera = SceneCamera();
+  const Camera camera = testing::SimSceneFisheye();
   const Rigid3d world_from_camera(
       Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.2, 1.0, -0.3).normalized())),
       Eigen::Vector3d(3.0, 1.5, 1.6));
