@@ -6,6 +6,7 @@
 //
 //   build/bench/localization_bench --model MODEL_DIR --recording RECORDING_DIR
 //                                  [--no-tracking] [--max-frames N] [--trajectory-out FILE]
+//                                  [--frames-out FILE.csv]
 //
 // Decoding is timed apart from localization (the video is decoded in the same thread here).
 
@@ -40,7 +41,7 @@ int Fail(const std::string& message) {
 
 int main(int argc, char** argv) {
   CLI::App app{"localization_bench: the localizer on one ETG recording against a built model"};
-  std::string model_dir, recording_dir, trajectory_out;
+  std::string model_dir, recording_dir, trajectory_out, frames_out;
   bool no_tracking = false;
   int max_frames = 0;
   app.add_option("--model", model_dir, "Model folder (build-model's model/)")->required();
@@ -48,6 +49,7 @@ int main(int argc, char** argv) {
   app.add_flag("--no-tracking", no_tracking, "A full search (SIFT + retrieval + PnP) on every frame: the paper's method");
   app.add_option("--max-frames", max_frames, "Stop after this many frames (0: all)");
   app.add_option("--trajectory-out", trajectory_out, "Write the localized poses here (TUM)");
+  app.add_option("--frames-out", frames_out, "Write one CSV row per frame: timestamp_ns,status,inliers,matches,ms");
   CLI11_PARSE(app, argc, argv);
 
   absl::StatusOr<a3d::slam::Model> model = a3d::slam::ReadModel(model_dir);
@@ -69,6 +71,7 @@ int main(int argc, char** argv) {
   int counts[3] = {0, 0, 0};
   double decode_s = 0, localize_s = 0;
   std::vector<double> frame_ms;
+  std::string frames_csv = "timestamp_ns,status,inliers,matches,ms\n";
   cv::Mat bgr, gray;
   int frames = 0;
   for (size_t i = 0; i < timestamps.size() && (max_frames <= 0 || frames < max_frames); ++i) {
@@ -84,11 +87,18 @@ int main(int argc, char** argv) {
     localize_s += Seconds(t1, t2);
     frame_ms.push_back(1000 * Seconds(t1, t2));
     ++counts[static_cast<int>(result->status)];
+    frames_csv += std::to_string(timestamps[i]) + "," + std::string(a3d::localization::FrameStatusName(result->status)) +
+                  "," + std::to_string(result->inliers) + "," + std::to_string(result->matches) + "," +
+                  std::to_string(frame_ms.back()) + "\n";
     if (result->status != a3d::localization::FrameStatus::kLost) poses.push_back({timestamps[i], result->world_from_camera});
     ++frames;
   }
   if (!trajectory_out.empty()) {
     const absl::Status written = a3d::WriteFileAtomically(trajectory_out, a3d::FormatTumTrajectory(poses));
+    if (!written.ok()) return Fail(std::string(written.message()));
+  }
+  if (!frames_out.empty()) {
+    const absl::Status written = a3d::WriteFileAtomically(frames_out, frames_csv);
     if (!written.ok()) return Fail(std::string(written.message()));
   }
   std::sort(frame_ms.begin(), frame_ms.end());

@@ -397,6 +397,8 @@ absl::StatusOr<EtgResult> WriteParticipant(Context& ctx, int index) {
   EyeModelOptions eye_options;
   eye_options.gaze_rate_hz = etg.gaze_rate_hz;
   eye_options.seed = participant.seed;
+  eye_options.noise_deg = etg.gaze_noise_deg;
+  eye_options.calibration_bias_deg = {etg.gaze_bias_yaw_deg, etg.gaze_bias_pitch_deg};
   std::vector<GazeTarget> targets;
   for (const auto& target : plan.targets) targets.push_back({target.p_world, target.earliest_ns, target.roi_id});
   A3D_ASSIGN_OR_RETURN(const EyeTrace trace, SimulateEyeMovements(eye_options, [&](int64_t t) { return plan.head.Pose(t); },

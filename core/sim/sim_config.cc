@@ -61,6 +61,8 @@ std::map<std::string, Section> Sections(SimConfig* c) {
         {"gaze_rate_hz", Set(&c->etg.gaze_rate_hz)}, {"max_duration_s", Set(&c->etg.max_duration_s)},
         {"motion_blur", Set(&c->etg.motion_blur)}, {"exposure_variation", Set(&c->etg.exposure_variation)},
         {"sensor_noise", Set(&c->etg.sensor_noise)}, {"supersampling", Set(&c->etg.supersampling)},
+        {"gaze_noise_deg", Set(&c->etg.gaze_noise_deg)}, {"gaze_bias_yaw_deg", Set(&c->etg.gaze_bias_yaw_deg)},
+        {"gaze_bias_pitch_deg", Set(&c->etg.gaze_bias_pitch_deg)},
         {"targets", Set(&c->etg.participant.targets)}, {"dwell_s", Set(&c->etg.participant.dwell_s)},
         {"walk_speed_m_s", Set(&c->etg.participant.walk_speed_m_s)},
         {"distractors_per_target", Set(&c->etg.participant.distractors_per_target)}}},
@@ -119,6 +121,7 @@ absl::Status SimConfig::Validate() const {
   if (etg.motion_blur < 0 || etg.motion_blur > 1) return absl::InvalidArgumentError("etg.motion_blur must be in [0, 1]");
   if (etg.exposure_variation < 0 || etg.exposure_variation >= 1) return absl::InvalidArgumentError("etg.exposure_variation must be in [0, 1)");
   if (etg.sensor_noise < 0) return absl::InvalidArgumentError("etg.sensor_noise must be >= 0");
+  if (!(etg.gaze_noise_deg >= 0)) return absl::InvalidArgumentError("etg.gaze_noise_deg must be >= 0");
   A3D_RETURN_IF_ERROR(ValidSupersampling(scan.supersampling, "scan.supersampling"));
   A3D_RETURN_IF_ERROR(ValidSupersampling(hd.supersampling, "hd.supersampling"));
   A3D_RETURN_IF_ERROR(ValidSupersampling(etg.supersampling, "etg.supersampling"));

@@ -41,6 +41,12 @@ struct EtgConfig {
   double exposure_variation = 0.15;  // relative gain excursions
   double sensor_noise = 3.0;  // Gaussian, 8-bit levels
   int supersampling = 1;
+  // The eye tracker's measurement error (core/sim/eye_model.h): per-sample Gaussian noise and
+  // a constant calibration bias (yaw, pitch). All 0 gives noise-free gaze, as issue 7's
+  // gaze-mapping measurement asks.
+  double gaze_noise_deg = 0.25;
+  double gaze_bias_yaw_deg = 0.4;
+  double gaze_bias_pitch_deg = -0.3;
   ParticipantOptions participant;
 };
 

@@ -50,6 +50,18 @@ TEST(SimConfig, ImpossibleValuesAreRejectedBeforeRendering) {
   EXPECT_THAT(std::string(with({{"etg", {{"gaze_rate_hz", 500}}}}).message()), HasSubstr("gaze_rate_hz"));
   EXPECT_THAT(std::string(with({{"shop", {{"aisles", 5}}}}).message()), HasSubstr("room width"));
   EXPECT_THAT(std::string(with({{"etg", {{"targets", 0}}}}).message()), HasSubstr("targets"));
+  EXPECT_THAT(std::string(with({{"etg", {{"gaze_noise_deg", -1}}}}).message()), HasSubstr("etg.gaze_noise_deg"));
+}
+
+TEST(SimConfig, GazeErrorCanBeTurnedOff) {
+  SimConfig config = *PresetConfig("small", 1);
+  EXPECT_GT(config.etg.gaze_noise_deg, 0);  // the default models a real tracker
+  ASSERT_TRUE(ApplyConfigJson({{"etg", {{"gaze_noise_deg", 0}, {"gaze_bias_yaw_deg", 0}, {"gaze_bias_pitch_deg", 0}}}},
+                              "c.json", &config).ok());
+  EXPECT_EQ(config.etg.gaze_noise_deg, 0);
+  EXPECT_EQ(config.etg.gaze_bias_yaw_deg, 0);
+  EXPECT_EQ(config.etg.gaze_bias_pitch_deg, 0);
+  EXPECT_TRUE(config.Validate().ok());
 }
 
 TEST(ShopScene, SmallPresetHasShelvesRoisAndLookalikes) {
