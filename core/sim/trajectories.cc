@@ -162,6 +162,7 @@ absl::Status ParticipantOptions::Validate() const {
   if (!(walk_speed_m_s > 0)) return absl::InvalidArgumentError("participant 'walk_speed_m_s' must be > 0");
   if (!(dwell_s > 0)) return absl::InvalidArgumentError("participant 'dwell_s' must be > 0");
   if (!(eye_height_m > 0)) return absl::InvalidArgumentError("participant 'eye_height_m' must be > 0");
+  if (!(head_turn_deg_s > 0)) return absl::InvalidArgumentError("participant 'head_turn_deg_s' must be > 0");
   return absl::OkStatus();
 }
 
@@ -192,17 +193,43 @@ std::vector<const SimRoi*> NearbyRois(const SimScene& scene, const SimRoi& roi, 
   return nearby;
 }
 
-// Appends 100 Hz head samples walking from `from` to `to` while looking at `look_at`.
+// Yaw (about +z, from +x) and pitch (up from the horizontal) of a direction, radians.
+Eigen::Vector2d YawPitch(const Eigen::Vector3d& direction) {
+  return {std::atan2(direction.y(), direction.x()), std::atan2(direction.z(), direction.head<2>().norm())};
+}
+
+Eigen::Vector3d DirectionOf(const Eigen::Vector2d& yaw_pitch) {
+  return {std::cos(yaw_pitch.y()) * std::cos(yaw_pitch.x()), std::cos(yaw_pitch.y()) * std::sin(yaw_pitch.x()),
+          std::sin(yaw_pitch.y())};
+}
+
+// Appends 100 Hz head samples walking from `from` to `to` while the head turns from looking
+// at `look_from` to looking at `look_to` (in the first half of the walk). The turn blends
+// yaw and pitch (the shorter way round), not the two look points: a straight line between
+// points on opposite shelves passes next to the eye and flipped the head 180 degrees between
+// two samples. The walk lasts long enough for the head to turn at no more than
+// `head_turn_deg_s` on average.
 int64_t Walk(const Eigen::Vector2d& from, const Eigen::Vector2d& to, const Eigen::Vector3d& look_from,
-             const Eigen::Vector3d& look_to, double speed, double height, int64_t t, std::vector<TimedPose>* samples) {
+             const Eigen::Vector3d& look_to, double speed, double head_turn_deg_s, double height, int64_t t,
+             std::vector<TimedPose>* samples) {
   const double distance = (to - from).norm();
-  const int steps = std::max(1, static_cast<int>(distance / speed / (kSampleStepNs * 1e-9)));
+  const Eigen::Vector3d eye_from(from.x(), from.y(), height), eye_to(to.x(), to.y(), height);
+  const Eigen::Vector2d start = YawPitch(look_from - eye_from);
+  Eigen::Vector2d turn = YawPitch(look_to - eye_to) - start;
+  turn.x() = std::remainder(turn.x(), 2 * M_PI);  // the shorter way round
+  const double turn_deg = turn.norm() * 180 / M_PI;
+  const double duration_s = std::max(distance / speed, 2 * turn_deg / head_turn_deg_s);
+  const int steps = std::max(1, static_cast<int>(duration_s / (kSampleStepNs * 1e-9)));
   for (int i = 0; i < steps; ++i, t += kSampleStepNs) {
     const double s = Smooth(double(i) / steps);
     const Eigen::Vector2d p = from + s * (to - from);
     const double bob = 0.02 * std::sin(2 * M_PI * 1.9 * i * kSampleStepNs * 1e-9);
-    const Eigen::Vector3d look = look_from + Smooth(std::min(1.0, 2.0 * i / steps)) * (look_to - look_from);
-    samples->push_back({t, LookAt({p.x(), p.y(), height + bob}, look)});
+    const Eigen::Vector3d eye(p.x(), p.y(), height + bob);
+    const double blend = Smooth(std::min(1.0, 2.0 * i / steps));
+    // Aimed at look_to from where the walk has got to, so once turned the head stays on it.
+    Eigen::Vector2d remaining = YawPitch(look_to - eye) - start;
+    remaining.x() = std::remainder(remaining.x(), 2 * M_PI);
+    samples->push_back({t, LookAt(eye, eye + DirectionOf(start + blend * remaining))});
   }
   return t;
 }
@@ -237,10 +264,11 @@ absl::StatusOr<ParticipantPlan> MakeParticipantPlan(const SimScene& scene, const
       plan.targets.push_back({RoiCentre(*other) + Eigen::Vector3d(jitter(rng), 0, jitter(rng)), t, -1});
     }
     const int64_t walk_start = t;
-    t = Walk(position, stand, looking_at, centre, options.walk_speed_m_s, options.eye_height_m, t, &samples);
-    plan.targets.push_back({centre, walk_start + (t - walk_start) / 2, roi->id});
-    t = Walk(stand, stand + Eigen::Vector2d(0.05, 0), centre, centre, 0.05 / options.dwell_s, options.eye_height_m, t,
+    t = Walk(position, stand, looking_at, centre, options.walk_speed_m_s, options.head_turn_deg_s, options.eye_height_m, t,
              &samples);
+    plan.targets.push_back({centre, walk_start + (t - walk_start) / 2, roi->id});
+    t = Walk(stand, stand + Eigen::Vector2d(0.05, 0), centre, centre, 0.05 / options.dwell_s, options.head_turn_deg_s,
+             options.eye_height_m, t, &samples);
     position = stand + Eigen::Vector2d(0.05, 0);
     looking_at = centre;
     plan.searched_roi_ids.push_back(roi->id);

@@ -51,6 +51,9 @@ struct ParticipantOptions {
   double walk_speed_m_s = 0.8;
   double dwell_s = 2.5;          // time spent in front of each found product
   double eye_height_m = 1.62;
+  // Mean angular speed of the head while it turns to the next thing to look at (its
+  // smoothstep peak is 1.5x this); large gaze shifts reach 100-300 deg/s at the peak.
+  double head_turn_deg_s = 100;
   int64_t start_ns = 1'000'000'000;
   uint32_t seed = 1;
   absl::Status Validate() const;

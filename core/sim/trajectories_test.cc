@@ -4,6 +4,8 @@
 
 #include "core/geometry/rigid3.h"
 #include "core/sim/scene.h"
+#include "core/sim/scene_builder.h"
+#include "core/sim/sim_config.h"
 #include "gtest/gtest.h"
 
 namespace a3d::sim {
@@ -47,6 +49,32 @@ TEST(MakeScanPath, NeverJumpsBetweenSamples) {
       return std::abs(s.world_from_camera.translation.y() - y) < 0.01 && s.world_from_camera.translation.x() > 10;
     });
     EXPECT_TRUE(visited) << "aisle at y=" << y;
+  }
+}
+
+// The glasses' head path: a target on the opposite shelf from the same standing point once
+// made the head turn 180 degrees between two 100 Hz samples (3400 deg/s in the video), which
+// no person does and whose frames are one smear. Turns now take at least 2 x angle / rate.
+TEST(MakeParticipantPlan, TurnsTheHeadNoFasterThanAPerson) {
+  const absl::StatusOr<SimConfig> config = PresetConfig("small", 1);
+  ASSERT_TRUE(config.ok()) << config.status();
+  const absl::StatusOr<SimScene> scene = BuildShopScene(config->shop);
+  ASSERT_TRUE(scene.ok()) << scene.status();
+  for (uint32_t seed = 1000; seed < 1010; ++seed) {
+    ParticipantOptions options = config->etg.participant;
+    options.seed = seed;
+    const absl::StatusOr<ParticipantPlan> plan = MakeParticipantPlan(*scene, options);
+    ASSERT_TRUE(plan.ok()) << plan.status();
+    const std::vector<TimedPose>& samples = plan->head.samples();
+    double max_turn_deg_s = 0;
+    for (size_t i = 1; i < samples.size(); ++i) {
+      const double dt_s = 1e-9 * static_cast<double>(samples[i].timestamp_ns - samples[i - 1].timestamp_ns);
+      if (dt_s <= 0) continue;
+      max_turn_deg_s = std::max(max_turn_deg_s,
+                                RotationDistanceDeg(samples[i].world_from_camera, samples[i - 1].world_from_camera) / dt_s);
+    }
+    // The smoothstep peaks at 1.5x the mean; walking while looking at a fixed point adds a little.
+    EXPECT_LT(max_turn_deg_s, 2 * options.head_turn_deg_s) << "seed " << seed;
   }
 }
 
