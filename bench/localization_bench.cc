@@ -21,7 +21,7 @@
 #include <opencv2/videoio.hpp>
 
 #include "core/capture/recording_io.h"
-#include "core/localization/localizer.h"
+#include "core/localization/sequence_localizer.h"
 #include "core/scan/tum_format.h"
 #include "core/slam/model.h"
 #include "core/util/file_io.h"
@@ -49,6 +49,18 @@ int main(int argc, char** argv) {
   app.add_flag("--no-tracking", no_tracking, "A full search (SIFT + retrieval + PnP) on every frame: the paper's method");
   app.add_option("--max-frames", max_frames, "Stop after this many frames (0: all)");
   app.add_option("--trajectory-out", trajectory_out, "Write the localized poses here (TUM)");
+  a3d::localization::SequenceLocalizerOptions sequence_options;
+  a3d::localization::LocalizerOptions& options = sequence_options.localizer;
+  bool no_backward_fill = false;
+  app.add_flag("--no-backward-fill", no_backward_fill, "Do not fill lost stretches backwards from where the place was found again");
+  app.add_option("--retrieval-candidates", options.retrieval_candidates, "Keyframes a full search matches against");
+  app.add_option("--min-inliers", options.min_inliers, "PnP inliers a full search needs");
+  app.add_option("--tracking-min-inliers", options.tracking_min_inliers, "Inliers below which tracking searches afresh");
+  app.add_option("--max-frames-per-anchor", options.max_frames_per_anchor, "A full search at least every N frames");
+  app.add_option("--max-jump-m", options.max_jump_m, "Jump gate: metres a full search may move the camera at once");
+  app.add_option("--max-features", options.sift.max_features, "SIFT keypoints per searched frame");
+  app.add_option("--match-ratio", options.match_ratio, "Descriptor ratio test");
+  app.add_option("--search-downscale", options.search_downscale, "SIFT of a full search on the frame shrunk by this factor");
   app.add_option("--frames-out", frames_out, "Write one CSV row per frame: timestamp_ns,status,inliers,matches,ms");
   CLI11_PARSE(app, argc, argv);
 
@@ -58,20 +70,17 @@ int main(int argc, char** argv) {
   if (!recording.ok()) return Fail(std::string(recording.status().message()));
   if (!recording->scene_camera) return Fail("the recording has no scene camera calibration");
   if (recording->scene_video.video_path.empty()) return Fail("the recording has no scene video");
-  a3d::localization::LocalizerOptions options;
   options.tracking = !no_tracking;
-  absl::StatusOr<std::unique_ptr<a3d::localization::Localizer>> localizer =
-      a3d::localization::Localizer::Create(&*model, *recording->scene_camera, options);
+  sequence_options.fill_backwards = !no_backward_fill;
+  absl::StatusOr<std::unique_ptr<a3d::localization::SequenceLocalizer>> localizer =
+      a3d::localization::SequenceLocalizer::Create(&*model, *recording->scene_camera, sequence_options);
   if (!localizer.ok()) return Fail(std::string(localizer.status().message()));
 
   cv::VideoCapture video(recording->scene_video.video_path.string());
   if (!video.isOpened()) return Fail("cannot open " + recording->scene_video.video_path.string());
   const std::vector<int64_t>& timestamps = recording->scene_video.frame_timestamps_ns;
-  std::vector<a3d::TimedPose> poses;
-  int counts[3] = {0, 0, 0};
   double decode_s = 0, localize_s = 0;
   std::vector<double> frame_ms;
-  std::string frames_csv = "timestamp_ns,status,inliers,matches,ms\n";
   cv::Mat bgr, gray;
   int frames = 0;
   for (size_t i = 0; i < timestamps.size() && (max_frames <= 0 || frames < max_frames); ++i) {
@@ -80,18 +89,25 @@ int main(int argc, char** argv) {
     cv::cvtColor(bgr, gray, cv::COLOR_BGR2GRAY);
     a3d::features::GrayImage image{gray.cols, gray.rows, std::vector<uint8_t>(gray.datastart, gray.dataend)};
     const Clock::time_point t1 = Clock::now();
-    absl::StatusOr<a3d::localization::FrameLocalization> result = (*localizer)->Localize(image, timestamps[i]);
+    const absl::Status added = (*localizer)->Add(image, timestamps[i]);
     const Clock::time_point t2 = Clock::now();
-    if (!result.ok()) return Fail(std::string(result.status().message()));
+    if (!added.ok()) return Fail(std::string(added.message()));
     decode_s += Seconds(t0, t1);
     localize_s += Seconds(t1, t2);
     frame_ms.push_back(1000 * Seconds(t1, t2));
-    ++counts[static_cast<int>(result->status)];
-    frames_csv += std::to_string(timestamps[i]) + "," + std::string(a3d::localization::FrameStatusName(result->status)) +
-                  "," + std::to_string(result->inliers) + "," + std::to_string(result->matches) + "," +
-                  std::to_string(frame_ms.back()) + "\n";
-    if (result->status != a3d::localization::FrameStatus::kLost) poses.push_back({timestamps[i], result->world_from_camera});
     ++frames;
+  }
+  std::vector<a3d::TimedPose> poses;
+  int counts[3] = {0, 0, 0};
+  std::string frames_csv = "timestamp_ns,status,inliers,matches,ms\n";
+  const std::vector<a3d::localization::FrameLocalization>& results = (*localizer)->results();
+  for (size_t i = 0; i < results.size(); ++i) {
+    const a3d::localization::FrameLocalization& result = results[i];
+    ++counts[static_cast<int>(result.status)];
+    frames_csv += std::to_string(result.timestamp_ns) + "," + std::string(a3d::localization::FrameStatusName(result.status)) +
+                  "," + std::to_string(result.inliers) + "," + std::to_string(result.matches) + "," +
+                  std::to_string(frame_ms[i]) + "\n";
+    if (result.status != a3d::localization::FrameStatus::kLost) poses.push_back({result.timestamp_ns, result.world_from_camera});
   }
   if (!trajectory_out.empty()) {
     const absl::Status written = a3d::WriteFileAtomically(trajectory_out, a3d::FormatTumTrajectory(poses));
@@ -110,6 +126,7 @@ int main(int argc, char** argv) {
       {"tracked", counts[0]},
       {"relocalized", counts[1]},
       {"lost", counts[2]},
+      {"backward_filled", (*localizer)->backward_filled()},
       {"localization_rate", frames > 0 ? static_cast<double>(counts[0] + counts[1]) / frames : 0.0},
       {"localize_fps", localize_s > 0 ? frames / localize_s : 0.0},
       {"ms_per_frame_median", frame_ms.empty() ? 0.0 : frame_ms[frame_ms.size() / 2]},

@@ -5,6 +5,7 @@
 #include <utility>
 
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
 #include "absl/strings/str_cat.h"
@@ -79,7 +80,19 @@ struct Localizer::State {
 
   std::vector<cv::Mat> anchor_pyramid;
   std::vector<FollowedLandmark> followed;
+  // Where the followed landmarks were in the last localized frame (tracked or searched),
+  // and that frame's pyramid: the flow falls back to it when the anchor no longer matches
+  // (motion blur makes consecutive frames alike and the sharp anchor unlike both).
+  std::vector<cv::Point2f> tracked_pixels;
+  std::vector<cv::Mat> previous_pyramid;
   int frames_since_anchor = 0;
+
+  // The current frame becomes the anchor, its tracked pixels the landmarks' anchor pixels.
+  void ReanchorOnTrackedFrame(const std::vector<cv::Mat>& pyramid) {
+    for (size_t i = 0; i < followed.size(); ++i) followed[i].anchor_pixel = tracked_pixels[i];
+    anchor_pyramid = pyramid;
+    frames_since_anchor = 0;
+  }
 
   // Per keyframe: the descriptor rows that carry a landmark, and those landmarks (built on
   // first use; a full search matches against a handful of keyframes).
@@ -128,54 +141,102 @@ struct Localizer::State {
     return *std::move(refined);
   }
 
-  // The inliers of a full search become the landmarks followed from this (anchor) frame.
-  void Anchor(const Correspondences& c, const std::vector<bool>& inlier) {
-    followed.clear();
+  // The inliers of the last full search: the landmarks followed from its frame once the
+  // search's pose is accepted (Localize's jump gate may still refuse it).
+  std::vector<FollowedLandmark> searched_landmarks;
+
+  std::vector<cv::Point2f> searched_pixels;
+
+  void KeepSearchInliers(const Correspondences& c, const std::vector<bool>& inlier) {
+    searched_landmarks.clear();
+    searched_pixels.clear();
     for (size_t i = 0; i < c.landmarks.size(); ++i) {
-      if (inlier[i]) followed.push_back({c.landmarks[i], c.pixels[i]});
+      if (!inlier[i]) continue;
+      searched_landmarks.push_back({c.landmarks[i], c.pixels[i]});
+      searched_pixels.push_back(c.pixels[i]);
     }
   }
 
   // Follows the anchor frame's landmarks into `pyramid`, starting from their predicted pixels.
   std::optional<FrameLocalization> Track(const std::vector<cv::Mat>& pyramid, const Rigid3d& predicted) {
     if (followed.empty() || anchor_pyramid.empty()) return std::nullopt;
+    std::vector<cv::Point2f> anchor_pixels;
+    for (const FollowedLandmark& f : followed) anchor_pixels.push_back(f.anchor_pixel);
+    return TrackFrom(anchor_pyramid, anchor_pixels, pyramid, predicted);
+  }
+
+  // Follows the landmarks from the previous localized frame instead of the anchor.
+  std::optional<FrameLocalization> TrackFromPrevious(const std::vector<cv::Mat>& pyramid, const Rigid3d& predicted) {
+    if (followed.empty() || previous_pyramid.empty() || tracked_pixels.size() != followed.size()) return std::nullopt;
+    const std::vector<cv::Mat> source = previous_pyramid;  // TrackFrom replaces tracked_pixels
+    const std::vector<cv::Point2f> source_pixels = tracked_pixels;
+    return TrackFrom(source, source_pixels, pyramid, predicted);
+  }
+
+  // Flow of the followed landmarks from `source_pixels` in `source` into `pyramid`, starting
+  // from where `predicted` projects them, then pose refinement on them.
+  std::optional<FrameLocalization> TrackFrom(const std::vector<cv::Mat>& source, const std::vector<cv::Point2f>& source_pixels,
+                                             const std::vector<cv::Mat>& pyramid, const Rigid3d& predicted) {
     const Rigid3d camera_from_world = predicted.Inverse();
-    std::vector<cv::Point2f> anchor_pixels, next_pixels;
-    for (const FollowedLandmark& f : followed) {
-      anchor_pixels.push_back(f.anchor_pixel);
+    std::vector<cv::Point2f> anchor_pixels = source_pixels, next_pixels;
+    for (size_t i = 0; i < followed.size(); ++i) {
+      const FollowedLandmark& f = followed[i];
       const std::optional<Eigen::Vector2d> guess = camera.Project(camera_from_world * model->landmarks[f.landmark].position_world);
-      next_pixels.push_back(guess ? cv::Point2f(static_cast<float>(guess->x()), static_cast<float>(guess->y())) : f.anchor_pixel);
+      next_pixels.push_back(guess ? cv::Point2f(static_cast<float>(guess->x()), static_cast<float>(guess->y())) : source_pixels[i]);
     }
     std::vector<uchar> status;
     std::vector<float> error;
     const cv::Size window(options.klt_window_px, options.klt_window_px);
-    cv::calcOpticalFlowPyrLK(anchor_pyramid, pyramid, anchor_pixels, next_pixels, status, error, window,
+    cv::calcOpticalFlowPyrLK(source, pyramid, anchor_pixels, next_pixels, status, error, window,
                              options.klt_pyramid_levels,
                              cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.03),
                              cv::OPTFLOW_USE_INITIAL_FLOW);
     Correspondences c;
     std::vector<FollowedLandmark> candidates;
+    std::vector<cv::Point2f> candidate_pixels;
     for (size_t i = 0; i < followed.size(); ++i) {
       const Eigen::Vector2d pixel(next_pixels[i].x, next_pixels[i].y);
       if (!status[i] || !camera.IsInImage(pixel)) continue;
       const size_t before = c.landmarks.size();
       Add(followed[i].landmark, pixel, &c);
-      if (c.landmarks.size() > before) candidates.push_back(followed[i]);
+      if (c.landmarks.size() > before) {
+        candidates.push_back(followed[i]);
+        candidate_pixels.push_back(next_pixels[i]);
+      }
     }
     if (static_cast<int>(c.landmarks.size()) < options.tracking_min_inliers) return std::nullopt;
     const std::optional<slam::PoseRefinementResult> refined = Refine(c, predicted, {}, options.tracking_min_inliers);
     if (!refined) return std::nullopt;
     followed.clear();
+    tracked_pixels.clear();
     for (size_t i = 0; i < candidates.size(); ++i) {
-      if (refined->inlier[i]) followed.push_back(candidates[i]);
+      if (!refined->inlier[i]) continue;
+      followed.push_back(candidates[i]);
+      tracked_pixels.push_back(candidate_pixels[i]);
     }
     return FrameLocalization{0, FrameStatus::kTracked, refined->world_from_camera, refined->num_inliers,
                              static_cast<int>(c.landmarks.size())};
   }
 
+  // SIFT on the frame, shrunk by options.search_downscale; keypoints in full-frame pixels.
+  absl::StatusOr<features::FrameFeatures> ExtractSearchFeatures(const features::GrayImage& image) const {
+    if (options.search_downscale <= 1) return features::ExtractSift(image, nullptr, options.sift);
+    const double factor = options.search_downscale;
+    cv::Mat small;
+    cv::resize(WrapGray(image), small, cv::Size(), 1.0 / factor, 1.0 / factor, cv::INTER_AREA);
+    const features::GrayImage shrunk{small.cols, small.rows, std::vector<uint8_t>(small.datastart, small.dataend)};
+    absl::StatusOr<features::FrameFeatures> features = features::ExtractSift(shrunk, nullptr, options.sift);
+    if (!features.ok()) return features.status();
+    // Pixel centres: (x + 0.5) * factor - 0.5 in the full frame.
+    for (features::Keypoint& keypoint : features->keypoints) {
+      keypoint.pixel = (keypoint.pixel.array() + 0.5f) * static_cast<float>(factor) - 0.5f;
+    }
+    return features;
+  }
+
   // SIFT, retrieval, descriptor matches to the candidates' landmarks, PnP RANSAC, refinement.
   absl::StatusOr<std::optional<FrameLocalization>> Search(const features::GrayImage& image) {
-    absl::StatusOr<features::FrameFeatures> features = features::ExtractSift(image, nullptr, options.sift);
+    absl::StatusOr<features::FrameFeatures> features = ExtractSearchFeatures(image);
     if (!features.ok()) return features.status();
     if (features->keypoints.empty()) return std::optional<FrameLocalization>();
     const features::BowVector bow = model->vocabulary.Transform(features->descriptors);
@@ -197,7 +258,7 @@ struct Localizer::State {
     const std::optional<slam::PoseRefinementResult> refined =
         Refine(c, estimate->world_from_camera, estimate->inlier, options.min_inliers);
     if (!refined) return std::optional<FrameLocalization>();
-    Anchor(c, refined->inlier);
+    KeepSearchInliers(c, refined->inlier);
     return std::optional<FrameLocalization>(FrameLocalization{0, FrameStatus::kRelocalized, refined->world_from_camera,
                                                               refined->num_inliers, static_cast<int>(c.landmarks.size())});
   }
@@ -250,25 +311,38 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
     cv::buildOpticalFlowPyramid(WrapGray(image), pyramid, cv::Size(s.options.klt_window_px, s.options.klt_window_px),
                                 s.options.klt_pyramid_levels);
   }
-  std::optional<FrameLocalization> result;
-  if (s.options.tracking && s.have_pose && s.frames_since_anchor < s.options.max_frames_per_anchor) {
+  std::optional<FrameLocalization> tracked;
+  if (s.options.tracking && s.have_pose) {
     const Rigid3d predicted = s.velocity_known ? s.last_world_from_camera * s.velocity : s.last_world_from_camera;
-    result = s.Track(pyramid, predicted);
+    tracked = s.Track(pyramid, predicted);
+    if (!tracked) tracked = s.TrackFromPrevious(pyramid, predicted);
   }
-  if (!result) {
+  std::optional<FrameLocalization> result;
+  if (tracked && s.frames_since_anchor < s.options.max_frames_per_anchor) {
+    result = tracked;
+  } else {
     absl::StatusOr<std::optional<FrameLocalization>> searched = s.Search(image);
     if (!searched.ok()) return searched.status();
     result = *searched;
     if (result && !s.WithinReach(result->world_from_camera, timestamp_ns)) {
       result.reset();  // a look-alike place: reported lost rather than placed there
-      s.followed.clear();
     }
     if (result) {
-      s.anchor_pyramid = std::move(pyramid);
+      s.followed = std::move(s.searched_landmarks);
+      s.tracked_pixels = std::move(s.searched_pixels);
+      s.anchor_pyramid = pyramid;
       s.frames_since_anchor = 0;
+    } else if (tracked) {
+      // The search found nothing (blur, a view the keyframes lack) but the flow holds:
+      // keep the tracked pose and chain the flow from this frame.
+      result = tracked;
+      s.ReanchorOnTrackedFrame(pyramid);
+    } else {
+      s.followed.clear();
     }
   }
   ++s.frames_since_anchor;
+  if (s.options.tracking) s.previous_pyramid = std::move(pyramid);
   if (!result) {
     s.have_pose = false;
     s.velocity_known = false;

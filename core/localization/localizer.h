@@ -40,7 +40,13 @@ struct LocalizerOptions {
   int tracking_min_inliers = 30;    // fewer: tracking degraded, search afresh
   // A full search at least every this many frames: the flow from the anchor frame loses
   // accuracy as the view moves away from it.
+  // When that search fails but tracking holds, the tracked frame becomes the new anchor (the
+  // flow is chained at that interval) rather than the frame being reported lost.
   int max_frames_per_anchor = 10;
+  // A full search runs SIFT on the frame shrunk by this factor (1: full resolution). OpenCV's
+  // SIFT doubles its input first, so 2 still sees the frame's own pixels at the finest
+  // octave, at a quarter of the cost.
+  int search_downscale = 2;
   int klt_window_px = 21;
   int klt_pyramid_levels = 3;
   double outlier_px = 4;            // refinement's outlier gate

@@ -5,6 +5,7 @@
 // core/slam/pnp_test.cc.
 
 #include "core/localization/localizer.h"
+#include "core/localization/sequence_localizer.h"
 
 #include <algorithm>
 #include <iostream>
@@ -171,6 +172,65 @@ TEST_F(LocalizerTest, BadInputIsRefusedByName) {
   no_index.landmarks = model_->landmarks;
   absl::StatusOr<std::unique_ptr<Localizer>> refused = Localizer::Create(&no_index, scan_->camera, {});
   EXPECT_THAT(std::string(refused.status().message()), ::testing::HasSubstr("retrieval index"));
+}
+
+// Horizontal motion blur over `length_px` pixels (a head turning sideways during exposure).
+features::GrayImage MotionBlurred(const features::GrayImage& image, int length_px) {
+  features::GrayImage out = image;
+  for (int y = 0; y < image.height; ++y) {
+    for (int x = 0; x < image.width; ++x) {
+      int sum = 0, count = 0;
+      for (int dx = -length_px / 2; dx <= length_px / 2; ++dx) {
+        const int xx = std::clamp(x + dx, 0, image.width - 1);
+        sum += image.pixels[static_cast<size_t>(y) * image.width + xx];
+        ++count;
+      }
+      out.pixels[static_cast<size_t>(y) * image.width + x] = static_cast<uint8_t>(sum / count);
+    }
+  }
+  return out;
+}
+
+// The end of a fast head turn: one frame smeared beyond use, then frames whose blur fades.
+// Going forwards nothing is known after the smeared frame, and a full search fails on the
+// blurred ones until they are sharp again; from that sharp frame the backward fill tracks
+// back into the fading blur. Each filled frame must lie where the builder put it.
+TEST_F(LocalizerTest, BackwardFillRecoversTheFadingBlurOfATurn) {
+  ASSERT_NE(model_, nullptr);
+  std::map<int64_t, Rigid3d> built;
+  for (const TimedPose& pose : model_->trajectory) built[pose.timestamp_ns] = pose.world_from_camera;
+  const auto run = [&](bool fill_backwards) {
+    SequenceLocalizerOptions options;
+    options.fill_backwards = fill_backwards;
+    absl::StatusOr<std::unique_ptr<SequenceLocalizer>> localizer = SequenceLocalizer::Create(model_, scan_->camera, options);
+    EXPECT_TRUE(localizer.ok()) << localizer.status();
+    for (int i = 30; i < 60; ++i) {
+      const RgbdFrame& frame = scan_->frames[i];
+      absl::StatusOr<features::GrayImage> image = features::ReadGrayImage(scan_->root / frame.rgb_path);
+      EXPECT_TRUE(image.ok()) << image.status();
+      // Frame 40 smeared over 60 px, 41-47 from 28 px down to 10 px.
+      const int blur_px = i == 40 ? 60 : (i > 40 && i < 48) ? 28 - 3 * (i - 41) : 0;
+      EXPECT_TRUE((*localizer)->Add(blur_px > 0 ? MotionBlurred(*image, blur_px) : *image, frame.timestamp_ns).ok());
+    }
+    return *std::move(localizer);
+  };
+  const std::unique_ptr<SequenceLocalizer> forward_only = run(false);
+  const std::unique_ptr<SequenceLocalizer> filled = run(true);
+  int lost_forward = 0, lost_filled = 0;
+  for (size_t k = 0; k < filled->results().size(); ++k) {
+    lost_forward += forward_only->results()[k].status == FrameStatus::kLost;
+    const FrameLocalization& result = filled->results()[k];
+    lost_filled += result.status == FrameStatus::kLost;
+    if (result.status == FrameStatus::kLost) continue;
+    ASSERT_TRUE(built.count(result.timestamp_ns));
+    EXPECT_LT((built[result.timestamp_ns].translation - result.world_from_camera.translation).norm(), 0.02)
+        << "frame " << 30 + k << " " << FrameStatusName(result.status) << " inliers " << result.inliers << " of " << result.matches;
+  }
+  std::cout << "lost " << lost_forward << " frames going forwards only, " << lost_filled << " with the backward fill ("
+            << filled->backward_filled() << " filled)\n";
+  EXPECT_GE(lost_forward, 2) << "the blurred stretch should defeat the forward pass";
+  EXPECT_EQ(filled->backward_filled(), lost_forward - lost_filled);
+  EXPECT_GE(filled->backward_filled(), 2);
 }
 
 }  // namespace
