@@ -51,7 +51,8 @@ int main(int argc, char** argv) {
   app.add_option("--trajectory-out", trajectory_out, "Write the localized poses here (TUM)");
   a3d::localization::SequenceLocalizerOptions sequence_options;
   a3d::localization::LocalizerOptions& options = sequence_options.localizer;
-  bool no_backward_fill = false;
+  bool no_backward_fill = false, no_drift_correction = false;
+  app.add_flag("--no-drift-correction", no_drift_correction, "Do not take the drift found by a search out of the frames before it");
   app.add_flag("--no-backward-fill", no_backward_fill, "Do not fill lost stretches backwards from where the place was found again");
   app.add_option("--retrieval-candidates", options.retrieval_candidates, "Keyframes a full search matches against");
   app.add_option("--min-inliers", options.min_inliers, "PnP inliers a full search needs");
@@ -60,6 +61,7 @@ int main(int argc, char** argv) {
   app.add_option("--max-jump-m", options.max_jump_m, "Jump gate: metres a full search may move the camera at once");
   app.add_option("--max-features", options.sift.max_features, "SIFT keypoints per searched frame");
   app.add_option("--match-ratio", options.match_ratio, "Descriptor ratio test");
+  app.add_option("--lost-search-interval", options.lost_search_interval_frames, "While lost, a full search every N frames");
   app.add_option("--search-downscale", options.search_downscale, "SIFT of a full search on the frame shrunk by this factor");
   app.add_option("--frames-out", frames_out, "Write one CSV row per frame: timestamp_ns,status,inliers,matches,ms");
   CLI11_PARSE(app, argc, argv);
@@ -72,6 +74,7 @@ int main(int argc, char** argv) {
   if (recording->scene_video.video_path.empty()) return Fail("the recording has no scene video");
   options.tracking = !no_tracking;
   sequence_options.fill_backwards = !no_backward_fill;
+  sequence_options.correct_drift = !no_drift_correction;
   absl::StatusOr<std::unique_ptr<a3d::localization::SequenceLocalizer>> localizer =
       a3d::localization::SequenceLocalizer::Create(&*model, *recording->scene_camera, sequence_options);
   if (!localizer.ok()) return Fail(std::string(localizer.status().message()));
@@ -127,6 +130,7 @@ int main(int argc, char** argv) {
       {"relocalized", counts[1]},
       {"lost", counts[2]},
       {"backward_filled", (*localizer)->backward_filled()},
+      {"drift_corrected", (*localizer)->drift_corrected()},
       {"localization_rate", frames > 0 ? static_cast<double>(counts[0] + counts[1]) / frames : 0.0},
       {"localize_fps", localize_s > 0 ? frames / localize_s : 0.0},
       {"ms_per_frame_median", frame_ms.empty() ? 0.0 : frame_ms[frame_ms.size() / 2]},

@@ -1,7 +1,9 @@
 #include "core/localization/localizer.h"
 
 #include <algorithm>
+#include <cmath>
 #include <optional>
+#include <unordered_set>
 #include <utility>
 
 #include <opencv2/core.hpp>
@@ -86,12 +88,61 @@ struct Localizer::State {
   std::vector<cv::Point2f> tracked_pixels;
   std::vector<cv::Mat> previous_pyramid;
   int frames_since_anchor = 0;
+  int lost_frames_since_search = 0;  // frames lost since the last full search
+  // False from a chained or refreshed anchor until the next full search succeeds.
+  bool verified = true;
 
-  // The current frame becomes the anchor, its tracked pixels the landmarks' anchor pixels.
-  void ReanchorOnTrackedFrame(const std::vector<cv::Mat>& pyramid) {
+  // The current frame becomes the anchor, its tracked pixels the landmarks' anchor pixels,
+  // and the landmarks of nearby keyframes that project into it join the followed ones.
+  void ReanchorOnTrackedFrame(const std::vector<cv::Mat>& pyramid, const Rigid3d& world_from_camera) {
     for (size_t i = 0; i < followed.size(); ++i) followed[i].anchor_pixel = tracked_pixels[i];
+    AddProjectedLandmarks(world_from_camera);
     anchor_pyramid = pyramid;
     frames_since_anchor = 0;
+    verified = false;
+  }
+
+  // Frames of flow before the next full search.
+  int SearchInterval() const {
+    return verified ? options.max_frames_per_anchor : std::min(options.max_frames_per_anchor, options.unverified_search_interval_frames);
+  }
+
+  // Keyframes near `world_from_camera` that looked the same way, nearest first.
+  std::vector<int> NearbyKeyframes(const Rigid3d& world_from_camera) const {
+    const Eigen::Vector3d axis = world_from_camera.rotation * Eigen::Vector3d::UnitZ();
+    const double min_cos = std::cos(options.refresh_keyframe_max_angle_deg * M_PI / 180);
+    std::vector<std::pair<double, int>> near;
+    for (const slam::Keyframe& keyframe : model->keyframes) {
+      const double distance_m = (keyframe.world_from_camera.translation - world_from_camera.translation).norm();
+      if (distance_m > options.refresh_keyframe_radius_m) continue;
+      if ((keyframe.world_from_camera.rotation * Eigen::Vector3d::UnitZ()).dot(axis) < min_cos) continue;
+      near.emplace_back(distance_m, keyframe.id);
+    }
+    std::sort(near.begin(), near.end());
+    if (near.size() > static_cast<size_t>(options.refresh_keyframes)) near.resize(options.refresh_keyframes);
+    std::vector<int> ids;
+    for (const auto& [distance_m, id] : near) ids.push_back(id);
+    return ids;
+  }
+
+  // Their landmarks where `world_from_camera` projects them, up to max_followed_landmarks.
+  void AddProjectedLandmarks(const Rigid3d& world_from_camera) {
+    std::unordered_set<int> known;
+    for (const FollowedLandmark& f : followed) known.insert(f.landmark);
+    const Rigid3d camera_from_world = world_from_camera.Inverse();
+    for (int keyframe_id : NearbyKeyframes(world_from_camera)) {
+      for (int landmark : model->keyframes[keyframe_id].landmark_of_keypoint) {
+        if (static_cast<int>(followed.size()) >= options.max_followed_landmarks) return;
+        if (landmark < 0 || !known.insert(landmark).second) continue;
+        const Eigen::Vector3d point_camera = camera_from_world * model->landmarks[landmark].position_world;
+        if (point_camera.z() < 0.2) continue;
+        const std::optional<Eigen::Vector2d> pixel = camera.Project(point_camera);
+        if (!pixel || !camera.IsInImage(*pixel)) continue;
+        const cv::Point2f at(static_cast<float>(pixel->x()), static_cast<float>(pixel->y()));
+        followed.push_back({landmark, at});
+        tracked_pixels.push_back(at);
+      }
+    }
   }
 
   // Per keyframe: the descriptor rows that carry a landmark, and those landmarks (built on
@@ -288,6 +339,12 @@ absl::StatusOr<std::unique_ptr<Localizer>> Localizer::Create(const slam::Model* 
   if (model->vocabulary.empty() || model->database.size() == 0) {
     return absl::InvalidArgumentError("localizer: the model has no retrieval index (vocabulary and image database)");
   }
+  if (options.search_downscale < 1 || options.search_downscale > 8) {
+    return absl::InvalidArgumentError(absl::StrCat("localizer: search_downscale must be in [1, 8], got ", options.search_downscale));
+  }
+  if (options.lost_search_interval_frames < 1 || options.max_frames_per_anchor < 1) {
+    return absl::InvalidArgumentError("localizer: lost_search_interval_frames and max_frames_per_anchor must be at least 1");
+  }
   if (options.min_inliers < 4 || options.tracking_min_inliers < 4) {
     return absl::InvalidArgumentError("localizer: min_inliers and tracking_min_inliers must be at least 4");
   }
@@ -318,9 +375,15 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
     if (!tracked) tracked = s.TrackFromPrevious(pyramid, predicted);
   }
   std::optional<FrameLocalization> result;
-  if (tracked && s.frames_since_anchor < s.options.max_frames_per_anchor) {
+  const bool skip_search = s.options.tracking && !s.have_pose && s.have_last_good &&
+                           ++s.lost_frames_since_search < s.options.lost_search_interval_frames;
+  if (tracked && s.frames_since_anchor < s.SearchInterval()) {
     result = tracked;
-  } else {
+    if (static_cast<int>(s.followed.size()) < s.options.refresh_below_landmarks) {
+      s.ReanchorOnTrackedFrame(pyramid, tracked->world_from_camera);
+    }
+  } else if (!skip_search) {
+    s.lost_frames_since_search = 0;
     absl::StatusOr<std::optional<FrameLocalization>> searched = s.Search(image);
     if (!searched.ok()) return searched.status();
     result = *searched;
@@ -328,6 +391,8 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
       result.reset();  // a look-alike place: reported lost rather than placed there
     }
     if (result) {
+      if (tracked && !s.verified) result->flow_world_from_camera = tracked->world_from_camera;
+      s.verified = true;
       s.followed = std::move(s.searched_landmarks);
       s.tracked_pixels = std::move(s.searched_pixels);
       s.anchor_pyramid = pyramid;
@@ -336,7 +401,7 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
       // The search found nothing (blur, a view the keyframes lack) but the flow holds:
       // keep the tracked pose and chain the flow from this frame.
       result = tracked;
-      s.ReanchorOnTrackedFrame(pyramid);
+      s.ReanchorOnTrackedFrame(pyramid, tracked->world_from_camera);
     } else {
       s.followed.clear();
     }

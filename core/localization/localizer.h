@@ -13,6 +13,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string_view>
 #include <vector>
 
@@ -47,6 +48,23 @@ struct LocalizerOptions {
   // SIFT doubles its input first, so 2 still sees the frame's own pixels at the finest
   // octave, at a quarter of the cost.
   int search_downscale = 2;
+  // While lost, a full search on every this many frames only (the others are lost without
+  // one): a loss is mostly a smeared turn, where searching every frame costs 100-300 ms each
+  // and rarely finds anything, and the backward fill (sequence_localizer.h) reaches the
+  // skipped frames from the frame that is found. 1: search every frame. Tracking off: 1.
+  int lost_search_interval_frames = 2;
+  // When the flow follows fewer than this many landmarks (a turn carries them out of view),
+  // the tracked frame becomes the anchor and the landmarks of the keyframes that saw this
+  // place from a similar viewpoint are projected into it and followed from there on, so
+  // tracking survives a turn without a full search (which a smeared frame defeats).
+  int refresh_below_landmarks = 100;
+  int refresh_keyframes = 5;             // nearest keyframes whose landmarks are projected
+  double refresh_keyframe_radius_m = 2.0;
+  double refresh_keyframe_max_angle_deg = 50;
+  int max_followed_landmarks = 400;
+  // Chained or refreshed flow drifts (the projected landmarks inherit the pose's error):
+  // until a full search confirms the place again, one runs every this many frames.
+  int unverified_search_interval_frames = 3;
   int klt_window_px = 21;
   int klt_pyramid_levels = 3;
   double outlier_px = 4;            // refinement's outlier gate
@@ -65,6 +83,10 @@ struct FrameLocalization {
   Rigid3d world_from_camera;        // identity when lost
   int inliers = 0;                  // of the refined pose
   int matches = 0;                  // 2D-3D matches tried (followed landmarks or descriptor matches)
+  // On a relocalized frame that the (chained, unconfirmed) flow also tracked: the flow's
+  // pose, so the difference to the search's pose, the drift since the last search, can be
+  // taken back out of the frames in between (SequenceLocalizer does).
+  std::optional<Rigid3d> flow_world_from_camera;
 };
 
 class Localizer {

@@ -2,6 +2,8 @@
 
 #include <utility>
 
+#include <Eigen/Geometry>
+
 namespace a3d::localization {
 
 absl::StatusOr<std::unique_ptr<SequenceLocalizer>> SequenceLocalizer::Create(const slam::Model* model,
@@ -31,11 +33,41 @@ absl::Status SequenceLocalizer::Add(const features::GrayImage& image, int64_t ti
     return absl::OkStatus();
   }
   absl::Status status = absl::OkStatus();
-  if (!lost_stretch_.empty() && result->status == FrameStatus::kRelocalized) {
-    status = FillBackwards(image, timestamp_ns);
+  if (result->status == FrameStatus::kRelocalized) {
+    if (options_.correct_drift && result->flow_world_from_camera) CorrectDrift(results_.size() - 1);
+    last_search_index_ = results_.size() - 1;
+    if (!lost_stretch_.empty()) status = FillBackwards(image, timestamp_ns);
   }
   lost_stretch_.clear();
   return status;
+}
+
+// The frames after the previous search up to `searched_index` (all tracked: a loss would
+// have ended the flow) get a share of the correction that grows with the rotation since
+// the previous search; the searched frame itself has the full correction (its search pose).
+void SequenceLocalizer::CorrectDrift(size_t searched_index) {
+  if (!last_search_index_) return;
+  const FrameLocalization& searched = results_[searched_index];
+  const Eigen::Vector3d shift = searched.world_from_camera.translation - searched.flow_world_from_camera->translation;
+  const Eigen::Quaterniond turn = searched.world_from_camera.rotation * searched.flow_world_from_camera->rotation.inverse();
+  const size_t first = *last_search_index_ + 1;
+  std::vector<double> turned_deg(searched_index + 1 - first, 0.0);
+  double total_deg = 0;
+  for (size_t i = first; i < searched_index; ++i) {
+    if (results_[i].status == FrameStatus::kLost || results_[i - 1].status == FrameStatus::kLost) return;
+    total_deg += RotationDistanceDeg(results_[i].world_from_camera, results_[i - 1].world_from_camera);
+    turned_deg[i - first] = total_deg;
+  }
+  total_deg += RotationDistanceDeg(*searched.flow_world_from_camera, results_[searched_index - 1].world_from_camera);
+  for (size_t i = first; i < searched_index; ++i) {
+    // No turn at all: spread the correction evenly over the frames instead.
+    const double share = total_deg > 1e-6 ? turned_deg[i - first] / total_deg
+                                          : static_cast<double>(i + 1 - first) / static_cast<double>(searched_index + 1 - first);
+    Rigid3d& pose = results_[i].world_from_camera;
+    pose.translation += share * shift;
+    pose.rotation = (Eigen::Quaterniond::Identity().slerp(share, turn) * pose.rotation).normalized();
+    ++drift_corrected_;
+  }
 }
 
 // A fresh localizer sees the found frame, then the lost frames newest first, at negated

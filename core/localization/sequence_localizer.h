@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <deque>
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -20,6 +21,11 @@ namespace a3d::localization {
 struct SequenceLocalizerOptions {
   LocalizerOptions localizer;
   bool fill_backwards = true;
+  // When a full search confirms the place after unconfirmed (chained or refreshed) flow, the
+  // difference between the flow's and the search's pose at that frame is drift; it is taken
+  // out of the frames since the previous search, in proportion to how far the camera had
+  // turned (drift builds up where the view changes).
+  bool correct_drift = true;
   // At most this many lost frames before a relocalization are kept for the backward fill
   // (the frames of a longer loss before them stay lost); 48 is 2 s at 24 fps.
   int max_fill_frames = 48;
@@ -43,11 +49,14 @@ class SequenceLocalizer {
   const std::vector<FrameLocalization>& results() const { return results_; }
   // Frames recovered by the backward fill so far (their status is kTracked).
   int backward_filled() const { return backward_filled_; }
+  // Frames whose pose the drift correction moved.
+  int drift_corrected() const { return drift_corrected_; }
 
  private:
   SequenceLocalizer(const slam::Model* model, const Camera& scene_camera, const SequenceLocalizerOptions& options,
                     std::unique_ptr<Localizer> forward);
   absl::Status FillBackwards(const features::GrayImage& found_image, int64_t found_timestamp_ns);
+  void CorrectDrift(size_t searched_index);
 
   struct LostFrame {
     size_t index = 0;  // into results_
@@ -61,6 +70,8 @@ class SequenceLocalizer {
   std::deque<LostFrame> lost_stretch_;
   std::vector<FrameLocalization> results_;
   int backward_filled_ = 0;
+  int drift_corrected_ = 0;
+  std::optional<size_t> last_search_index_;  // the newest relocalized frame
 };
 
 }  // namespace a3d::localization
