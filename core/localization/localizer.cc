@@ -257,7 +257,9 @@ struct Localizer::State {
     }
     if (static_cast<int>(c.landmarks.size()) < options.tracking_min_inliers) return std::nullopt;
     const std::optional<slam::PoseRefinementResult> refined = Refine(c, predicted, {}, options.tracking_min_inliers);
-    if (!refined) return std::nullopt;
+    if (!refined || refined->num_inliers < options.tracking_min_inlier_share * static_cast<double>(c.landmarks.size())) {
+      return std::nullopt;
+    }
     followed.clear();
     tracked_pixels.clear();
     for (size_t i = 0; i < candidates.size(); ++i) {
@@ -271,8 +273,9 @@ struct Localizer::State {
 
   // SIFT on the frame, shrunk by options.search_downscale; keypoints in full-frame pixels.
   absl::StatusOr<features::FrameFeatures> ExtractSearchFeatures(const features::GrayImage& image) const {
-    if (options.search_downscale <= 1) return features::ExtractSift(image, nullptr, options.sift);
-    const double factor = options.search_downscale;
+    const int downscale = std::max(1, static_cast<int>(std::lround(static_cast<double>(image.width) / options.search_width_px)));
+    if (downscale <= 1) return features::ExtractSift(image, nullptr, options.sift);
+    const double factor = downscale;
     cv::Mat small;
     cv::resize(WrapGray(image), small, cv::Size(), 1.0 / factor, 1.0 / factor, cv::INTER_AREA);
     const features::GrayImage shrunk{small.cols, small.rows, std::vector<uint8_t>(small.datastart, small.dataend)};
@@ -339,8 +342,8 @@ absl::StatusOr<std::unique_ptr<Localizer>> Localizer::Create(const slam::Model* 
   if (model->vocabulary.empty() || model->database.size() == 0) {
     return absl::InvalidArgumentError("localizer: the model has no retrieval index (vocabulary and image database)");
   }
-  if (options.search_downscale < 1 || options.search_downscale > 8) {
-    return absl::InvalidArgumentError(absl::StrCat("localizer: search_downscale must be in [1, 8], got ", options.search_downscale));
+  if (options.search_width_px < 64) {
+    return absl::InvalidArgumentError(absl::StrCat("localizer: search_width_px must be at least 64, got ", options.search_width_px));
   }
   if (options.lost_search_interval_frames < 1 || options.max_frames_per_anchor < 1) {
     return absl::InvalidArgumentError("localizer: lost_search_interval_frames and max_frames_per_anchor must be at least 1");

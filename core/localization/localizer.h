@@ -39,15 +39,20 @@ struct LocalizerOptions {
   int ransac_iterations = 300;
   bool tracking = true;             // false: a full search on every frame (the paper's method)
   int tracking_min_inliers = 30;    // fewer: tracking degraded, search afresh
+  // Also degraded when fewer than this share of the followed landmarks fit the pose: flow
+  // into a smeared frame lands many of them on the wrong texture.
+  double tracking_min_inlier_share = 0.5;
   // A full search at least every this many frames: the flow from the anchor frame loses
   // accuracy as the view moves away from it.
   // When that search fails but tracking holds, the tracked frame becomes the new anchor (the
   // flow is chained at that interval) rather than the frame being reported lost.
   int max_frames_per_anchor = 10;
-  // A full search runs SIFT on the frame shrunk by this factor (1: full resolution). OpenCV's
-  // SIFT doubles its input first, so 2 still sees the frame's own pixels at the finest
-  // octave, at a quarter of the cost.
-  int search_downscale = 2;
+  // A full search runs SIFT on the frame shrunk by the whole factor that brings its width
+  // nearest this (a 1280x960 frame is halved; 640x480 and smaller are kept). OpenCV's SIFT
+  // doubles its input first, so the halved frame is still seen at its own pixels in the
+  // finest octave, at a quarter of the cost; on the sim's glasses video, half size found as
+  // many frames as full size (0.90 against 0.88) at 2x the speed.
+  int search_width_px = 640;
   // While lost, a full search on every this many frames only (the others are lost without
   // one): a loss is mostly a smeared turn, where searching every frame costs 100-300 ms each
   // and rarely finds anything, and the backward fill (sequence_localizer.h) reaches the

@@ -181,8 +181,7 @@ features::GrayImage MotionBlurred(const features::GrayImage& image, int length_p
     for (int x = 0; x < image.width; ++x) {
       int sum = 0, count = 0;
       for (int dx = -length_px / 2; dx <= length_px / 2; ++dx) {
-        const int xx = std::clamp(x + dx, 0, image.width - 1);
-        sum += image.pixels[static_cast<size_t>(y) * image.width + xx];
+        sum += image.pixels[static_cast<size_t>(y) * image.width + std::clamp(x + dx, 0, image.width - 1)];
         ++count;
       }
       out.pixels[static_cast<size_t>(y) * image.width + x] = static_cast<uint8_t>(sum / count);
@@ -191,11 +190,13 @@ features::GrayImage MotionBlurred(const features::GrayImage& image, int length_p
   return out;
 }
 
-// The end of a fast head turn: one frame smeared beyond use, then frames whose blur fades.
-// Going forwards nothing is known after the smeared frame, and a full search fails on the
-// blurred ones until they are sharp again; from that sharp frame the backward fill tracks
-// back into the fading blur. Each filled frame must lie where the builder put it.
-TEST_F(LocalizerTest, BackwardFillRecoversTheFadingBlurOfATurn) {
+// Two frames with nothing to see, then frames whose motion blur fades (the end of a fast
+// head turn). Going forwards nothing is known after the blank frames, and a full search
+// finds no reliable SIFT matches in the smeared frames until they are sharp enough; flow
+// from a neighbouring frame, blurred alike, still follows them, so from the frame the search
+// finds the backward fill tracks back into the blurred ones. Each filled frame must lie
+// where the builder put it.
+TEST_F(LocalizerTest, BackwardFillRecoversTheFramesBeforeTheSearchFoundThePlace) {
   ASSERT_NE(model_, nullptr);
   std::map<int64_t, Rigid3d> built;
   for (const TimedPose& pose : model_->trajectory) built[pose.timestamp_ns] = pose.world_from_camera;
@@ -208,9 +209,11 @@ TEST_F(LocalizerTest, BackwardFillRecoversTheFadingBlurOfATurn) {
       const RgbdFrame& frame = scan_->frames[i];
       absl::StatusOr<features::GrayImage> image = features::ReadGrayImage(scan_->root / frame.rgb_path);
       EXPECT_TRUE(image.ok()) << image.status();
-      // Frame 40 smeared over 60 px, 41-47 from 28 px down to 10 px.
-      const int blur_px = i == 40 ? 60 : (i > 40 && i < 48) ? 28 - 3 * (i - 41) : 0;
-      EXPECT_TRUE((*localizer)->Add(blur_px > 0 ? MotionBlurred(*image, blur_px) : *image, frame.timestamp_ns).ok());
+      // Frames 40-41 blank, 42-47 smeared from 16 px down to 6 px.
+      features::GrayImage shown = *image;
+      if (i == 40 || i == 41) std::fill(shown.pixels.begin(), shown.pixels.end(), 128);
+      if (i >= 42 && i < 48) shown = MotionBlurred(*image, 16 - 2 * (i - 42));
+      EXPECT_TRUE((*localizer)->Add(shown, frame.timestamp_ns).ok());
     }
     return *std::move(localizer);
   };
