@@ -294,16 +294,27 @@ struct Localizer::State {
     if (!features.ok()) return features.status();
     if (features->keypoints.empty()) return std::optional<FrameLocalization>();
     const features::BowVector bow = model->vocabulary.Transform(features->descriptors);
-    Correspondences c;
-    std::vector<bool> keypoint_used(features->keypoints.size(), false);
+    // The candidates' landmarks, each once (a landmark seen by two candidates would
+    // otherwise be its own second-nearest neighbour and fail the ratio test), matched in one
+    // pass: half the descriptor distances of matching keyframe by keyframe.
+    std::vector<int> train_landmarks;
+    std::vector<const uint8_t*> train_rows;
+    std::unordered_set<int> seen;
     for (const features::ImageQueryResult& candidate : model->database.Query(bow, options.retrieval_candidates)) {
       const auto& [descriptors, landmarks] = LandmarksOf(candidate.image_id);
-      if (landmarks.empty()) continue;
-      for (const features::DescriptorMatch& match : features::MatchDescriptors(features->descriptors, descriptors, options.match_ratio)) {
-        if (keypoint_used[match.query]) continue;
-        keypoint_used[match.query] = true;
-        Add(landmarks[match.train], features->keypoints[match.query].pixel.cast<double>(), &c);
+      for (size_t i = 0; i < landmarks.size(); ++i) {
+        if (!seen.insert(landmarks[i]).second) continue;
+        train_landmarks.push_back(landmarks[i]);
+        train_rows.push_back(&descriptors(static_cast<Eigen::Index>(i), 0));
       }
+    }
+    features::Descriptors train(static_cast<Eigen::Index>(train_rows.size()), 128);
+    for (size_t i = 0; i < train_rows.size(); ++i) {
+      std::copy(train_rows[i], train_rows[i] + 128, &train(static_cast<Eigen::Index>(i), 0));
+    }
+    Correspondences c;
+    for (const features::DescriptorMatch& match : features::MatchDescriptors(features->descriptors, train, options.match_ratio)) {
+      Add(train_landmarks[match.train], features->keypoints[match.query].pixel.cast<double>(), &c);
     }
     const std::optional<slam::PnpEstimate> estimate =
         slam::PnpRansac(c.points_world, c.observations, camera.fx, options.ransac_threshold_px, options.min_inliers,
