@@ -1,15 +1,26 @@
 #pragma once
-// Localization of scene-camera frames (eye-tracking glasses) in a built model: the first
-// part of the localize-recording stage (issue 7). Frames come in time order; each is
-//   - tracked: the landmarks matched in the previous frame are followed by Lucas-Kanade
-//     flow from where the constant-velocity prediction puts them, and the pose is refined
-//     on them (no feature extraction, which is what makes it fast), or
-//   - relocalized (a full search) when there is no previous pose or tracking degraded:
-//     SIFT, a few candidate keyframes from the model's retrieval index, 2D-3D matches to
-//     their landmarks, PnP RANSAC and refinement, or
-//   - lost, when neither finds enough inliers (the pose is then not invented).
+// Localization of scene-camera frames (eye-tracking glasses) in a built model: the core of
+// the localize-recording stage (issue 7; sequence_localizer.h runs it over a recording).
+// Frames come in time order; each is
+//   - tracked: the followed landmarks are found by Lucas-Kanade flow from the anchor frame
+//     (the last full search), starting where the constant-velocity prediction projects
+//     them, and the pose is refined on them. No feature extraction, which makes it fast.
+//     When the anchor no longer matches (blur), the flow runs from the previous frame. When a
+//     turn carries the landmarks out of view (fewer than refresh_below_landmarks), the frame
+//     becomes the anchor and the landmarks of nearby keyframes are projected into it and
+//     followed too, so a turn needs no full search (a smeared frame defeats SIFT);
+//   - relocalized (a full search) every max_frames_per_anchor frames, every
+//     unverified_search_interval_frames while the flow runs on projected or chained
+//     landmarks, or when tracking degraded: SIFT on the frame at about search_width_px, a few
+//     candidate keyframes from the model's retrieval index, 2D-3D matches to their
+//     landmarks, PnP RANSAC and refinement. A search that fails while the flow holds keeps
+//     the tracked pose and chains the flow from this frame;
+//   - lost, when neither finds enough inliers (the pose is then not invented), and also when
+//     a search's pose is farther from the last one than a person could have moved.
 // Pixels are turned into rays through the scene camera's own model (Camera::PixelToRay),
 // so the wide-angle fisheye of the glasses needs no undistorted copy of the image.
+// Written here, on OpenCV's SIFT and flow and our PnP and refinement, because no library at
+// hand localizes a camera of another model in a prebuilt SLAM map.
 
 #include <cstdint>
 #include <memory>
