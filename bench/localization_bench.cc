@@ -62,6 +62,7 @@ int main(int argc, char** argv) {
   app.add_option("--max-features", options.sift.max_features, "SIFT keypoints per searched frame");
   app.add_option("--match-ratio", options.match_ratio, "Descriptor ratio test");
   app.add_option("--lost-search-interval", options.lost_search_interval_frames, "While lost, a full search every N frames");
+  app.add_option("--max-search-turn-deg-s", options.max_search_turn_deg_s, "A due search waits while the camera turns faster");
   app.add_option("--search-width-px", options.search_width_px, "A full search shrinks the frame to about this width");
   app.add_option("--tracking-min-inlier-share", options.tracking_min_inlier_share, "Tracked pose refused below this inlier share");
   app.add_option("--frames-out", frames_out, "Write one CSV row per frame: timestamp_ns,status,inliers,matches,ms");

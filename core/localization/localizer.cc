@@ -102,6 +102,13 @@ struct Localizer::State {
     verified = false;
   }
 
+  // Whether the last two localized frames turned faster than max_search_turn_deg_s.
+  bool TurningTooFastToSearch(int64_t timestamp_ns) const {
+    if (options.max_search_turn_deg_s <= 0 || !velocity_known) return false;
+    const double frame_s = 1e-9 * static_cast<double>(timestamp_ns - last_timestamp_ns);
+    return frame_s > 0 && RotationDistanceDeg(velocity, Rigid3d()) / frame_s > options.max_search_turn_deg_s;
+  }
+
   // Frames of flow before the next full search.
   int SearchInterval() const {
     return verified ? options.max_frames_per_anchor : std::min(options.max_frames_per_anchor, options.unverified_search_interval_frames);
@@ -391,7 +398,7 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
   std::optional<FrameLocalization> result;
   const bool skip_search = s.options.tracking && !s.have_pose && s.have_last_good &&
                            ++s.lost_frames_since_search < s.options.lost_search_interval_frames;
-  if (tracked && s.frames_since_anchor < s.SearchInterval()) {
+  if (tracked && (s.frames_since_anchor < s.SearchInterval() || s.TurningTooFastToSearch(timestamp_ns))) {
     result = tracked;
     if (static_cast<int>(s.followed.size()) < s.options.refresh_below_landmarks) {
       s.ReanchorOnTrackedFrame(pyramid, tracked->world_from_camera);

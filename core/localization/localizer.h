@@ -81,6 +81,10 @@ struct LocalizerOptions {
   // Chained or refreshed flow drifts (the projected landmarks inherit the pose's error):
   // until a full search confirms the place again, one runs every this many frames.
   int unverified_search_interval_frames = 3;
+  // A due search (not one forced by a tracking failure) waits while the camera turns faster
+  // than this: the frame is smeared and SIFT finds nothing (on the sim's glasses video most
+  // searches during turns above 45 deg/s failed, at 100-300 ms each). 0: never wait.
+  double max_search_turn_deg_s = 45;
   int klt_window_px = 21;
   int klt_pyramid_levels = 3;
   double outlier_px = 4;            // refinement's outlier gate
