@@ -56,6 +56,7 @@ int main(int argc, char** argv) {
   app.add_flag("--no-backward-fill", no_backward_fill, "Do not fill lost stretches backwards from where the place was found again");
   app.add_option("--retrieval-candidates", options.retrieval_candidates, "Keyframes a full search matches against");
   app.add_option("--min-inliers", options.min_inliers, "PnP inliers a full search needs");
+  app.add_option("--min-inlier-share", options.min_inlier_share, "Share of its matches a full search needs as inliers");
   app.add_option("--tracking-min-inliers", options.tracking_min_inliers, "Inliers below which tracking searches afresh");
   app.add_option("--max-frames-per-anchor", options.max_frames_per_anchor, "A full search at least every N frames");
   app.add_option("--max-jump-m", options.max_jump_m, "Jump gate: metres a full search may move the camera at once");

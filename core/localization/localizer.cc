@@ -329,7 +329,9 @@ struct Localizer::State {
     if (!estimate) return std::optional<FrameLocalization>();
     const std::optional<slam::PoseRefinementResult> refined =
         Refine(c, estimate->world_from_camera, estimate->inlier, options.min_inliers);
-    if (!refined) return std::optional<FrameLocalization>();
+    if (!refined || refined->num_inliers < options.min_inlier_share * static_cast<double>(c.landmarks.size())) {
+      return std::optional<FrameLocalization>();
+    }
     KeepSearchInliers(c, refined->inlier);
     return std::optional<FrameLocalization>(FrameLocalization{0, FrameStatus::kRelocalized, refined->world_from_camera,
                                                               refined->num_inliers, static_cast<int>(c.landmarks.size())});

@@ -46,6 +46,10 @@ struct LocalizerOptions {
   int retrieval_candidates = 5;     // keyframes whose landmarks a full search matches
   double match_ratio = 0.8;
   int min_inliers = 25;             // a full search needs this many PnP inliers
+  // ... and this share of its descriptor matches among them. The shops' products repeat:
+  // a frame of another place matched look-alike packages with 26-47 inliers at a 10-20 %
+  // share, true places 57-259 at 31-55 % (the sim's small recording against paper's model).
+  double min_inlier_share = 0.25;
   double ransac_threshold_px = 4;   // at the image centre (normalized threshold x focal)
   int ransac_iterations = 300;
   bool tracking = true;             // false: a full search on every frame (the paper's method)
