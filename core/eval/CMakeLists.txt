@@ -11,7 +11,7 @@ a3d_module(NAME eval
   SOURCES alignment.cc statistics.cc trajectory_metrics.cc localization_metrics.cc polygon_iou.cc
           result_tables.cc gaze_metrics.cc roi2d_metrics.cc aoi_compare.cc mesh_metrics.cc
           roi3d_metrics.cc metrics_json.cc dataset_layout.cc evaluate.cc groundtruth_results.cc
-          observed_surface.cc
+          observed_surface.cc fixation_metrics.cc
   PUBLIC_DEPS a3d_eval_aoi a3d_scan a3d_capture a3d_raycast nlohmann_json::nlohmann_json
               absl::flat_hash_set
   PRIVATE_DEPS opencv_core opencv_imgproc)
@@ -19,5 +19,5 @@ a3d_module(NAME eval
 a3d_test(NAME eval_test
   SOURCES aoi_stats_test.cc trajectory_metrics_test.cc roi2d_metrics_test.cc gaze_metrics_test.cc
           mesh_metrics_test.cc result_tables_test.cc evaluate_test.cc eval_testing.cc
-          observed_surface_test.cc
+          observed_surface_test.cc fixation_metrics_test.cc
   DEPS a3d_eval)

@@ -65,4 +65,8 @@ fs::path ResultPaths::GazeHits(const std::string& participant) const {
   return gaze_dir / participant / "gaze_hits.csv";
 }
 
+fs::path ResultPaths::Fixations(const std::string& participant) const {
+  return gaze_dir / participant / "fixations.csv";
+}
+
 }  // namespace a3d

@@ -42,6 +42,7 @@ struct ResultPaths {
   std::filesystem::path aoi_stats_json;     // aoi/aoi_stats.json
   std::filesystem::path CameraTrajectory(const std::string& participant) const;
   std::filesystem::path GazeHits(const std::string& participant) const;
+  std::filesystem::path Fixations(const std::string& participant) const;  // gaze/<P>/fixations.csv
 };
 
 }  // namespace a3d

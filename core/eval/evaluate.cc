@@ -9,6 +9,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/eval/aoi_compare.h"
 #include "core/eval/dataset_layout.h"
+#include "core/eval/fixation_metrics.h"
 #include "core/eval/gaze_metrics.h"
 #include "core/eval/localization_metrics.h"
 #include "core/eval/metrics_json.h"
@@ -69,14 +70,15 @@ class Evaluator {
     A3D_RETURN_IF_ERROR(EvaluateMesh());
     A3D_RETURN_IF_ERROR(EvaluateLocalization());
     A3D_RETURN_IF_ERROR(EvaluateGaze());
+    A3D_RETURN_IF_ERROR(EvaluateFixations());
     A3D_RETURN_IF_ERROR(EvaluateRoi2d());
     A3D_RETURN_IF_ERROR(EvaluateRoi3d());
     A3D_RETURN_IF_ERROR(EvaluateAoi());
     if (output_.empty()) {
       return absl::NotFoundError(absl::StrCat(
           results_.dir.string(), ": no results to evaluate (looked for slam/trajectory.txt, "
-          "mesh/mesh.ply, localization/, gaze/, roi2d/detections.csv, roi3d/auto.csv, "
-          "roi3d/manual.csv, aoi/aoi_stats.json)"));
+          "mesh/mesh.ply, localization/, gaze/ (gaze_hits.csv, fixations.csv), roi2d/detections.csv, "
+          "roi3d/auto.csv, roi3d/manual.csv, aoi/aoi_stats.json)"));
     }
     output_["alignment"] = {{"source", alignment_source_},
                             {"truth_from_results", ToJson(truth_from_results_)}};
@@ -205,6 +207,30 @@ class Evaluator {
     json["participants"] = std::move(per_participant);
     json["participants_without_results"] = files.missing();
     output_["gaze"] = std::move(json);
+    return absl::OkStatus();
+  }
+
+  // Reported when some participant has gaze/<P>/fixations.csv; times only, so no alignment.
+  absl::Status EvaluateFixations() {
+    if (!Exists(results_.gaze_dir)) return absl::OkStatus();
+    A3D_ASSIGN_OR_RETURN(const std::vector<std::string>* participants, Participants());
+    const ParticipantFiles files(*participants, [&](const std::string& p) { return results_.Fixations(p); });
+    if (files.present().empty()) return absl::OkStatus();
+    FixationScores all;
+    Json per_participant = Json::object();
+    for (const std::string& participant : files.present()) {
+      A3D_ASSIGN_OR_RETURN(const std::vector<GazeTruthSample> truth, ReadGazeTruthCsv(truth_.GazeTruth(participant)));
+      A3D_ASSIGN_OR_RETURN(const std::vector<FixationInterval> detected,
+                           ReadFixationsCsv(results_.Fixations(participant)));
+      const FixationScores scores = ScoreFixations(TrueFixations(truth), detected);
+      per_participant[participant] = ToJson(scores);
+      all.Add(scores);
+    }
+    Json json = ToJson(all);
+    json["min_overlap_share"] = FixationMatchOptions().min_overlap_share;
+    json["participants"] = std::move(per_participant);
+    json["participants_without_results"] = files.missing();
+    output_["fixations"] = std::move(json);
     return absl::OkStatus();
   }
 

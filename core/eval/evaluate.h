@@ -1,7 +1,8 @@
 #pragma once
 // Scores a pipeline's results folder against a synthetic data set's ground truth: one JSON
 // object with a section per stage that has output (docs/evaluation.md):
-//   slam, mesh, localization, gaze, roi2d, roi3d, aoi  (+ "alignment", the frame mapping)
+//   slam, mesh, localization, gaze, fixations, roi2d, roi3d, aoi  (+ "alignment", the frame
+//   mapping)
 // and the converse: the ground truth written in the results layout, which must score as
 // perfect (the evaluator's self-check).
 
@@ -54,8 +55,8 @@ absl::StatusOr<ObservedSurface> ScanObservedSurface(const std::filesystem::path&
 
 // Writes D's ground truth into `results_dir` in the results layout: slam trajectory = true
 // scan trajectory, mesh = scene.ply, localization = true ETG camera trajectories, gaze hits
-// = true gaze points, roi2d = true polygons, roi3d auto and manual = true face ROI ids,
-// aoi = true statistics. Existing files there are replaced.
+// = true gaze points, fixations = the true fixation runs, roi2d = true polygons, roi3d auto
+// and manual = true face ROI ids, aoi = true statistics. Existing files there are replaced.
 absl::Status WriteGroundTruthResults(const std::filesystem::path& data_dir,
                                      const std::filesystem::path& results_dir);
 

@@ -60,9 +60,14 @@ TEST_F(EvaluateTest, CompletenessIsOnTheObservedSurfaceWhenTheScanCameraIsKnown)
 
 TEST_F(EvaluateTest, GroundTruthScoresPerfectly) {
   const Json report = EvaluateResults(data_dir(), results_dir()).value();
-  for (const char* section : {"slam", "mesh", "localization", "gaze", "roi2d", "roi3d", "aoi"}) {
+  for (const char* section : {"slam", "mesh", "localization", "gaze", "fixations", "roi2d", "roi3d", "aoi"}) {
     EXPECT_TRUE(report.contains(section)) << section;
   }
+  EXPECT_GT(report["fixations"]["true_fixations"].get<int>(), 1);
+  EXPECT_EQ(report["fixations"]["detected_fixations"], report["fixations"]["true_fixations"]);
+  EXPECT_DOUBLE_EQ(report["fixations"]["found_share"].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(report["fixations"]["onset_error_ms_mean"].get<double>(), 0.0);
+  EXPECT_DOUBLE_EQ(report["fixations"]["participants"]["p01"]["found_share"].get<double>(), 1.0);
   EXPECT_LT(report["slam"]["ate_rmse_m"].get<double>(), 1e-9);
   EXPECT_LT(report["slam"]["rpe_trans_m_per_m"].get<double>(), 1e-9);
   EXPECT_LT(report["slam"]["rpe_rot_deg_per_m"].get<double>(), 1e-6);

@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/eval/dataset_layout.h"
 #include "core/eval/evaluate.h"
+#include "core/eval/fixation_metrics.h"
 #include "core/eval/result_tables.h"
 #include "core/mesh/ply_io.h"
 #include "core/util/file_io.h"
@@ -43,6 +44,12 @@ absl::Status WriteTrueGazeHits(const fs::path& gaze_truth, const fs::path& gaze_
   return WriteGazeHitsCsv(hits, gaze_hits);
 }
 
+absl::Status WriteTrueFixations(const fs::path& gaze_truth, const fs::path& fixations) {
+  A3D_ASSIGN_OR_RETURN(const std::vector<GazeTruthSample> truth, ReadGazeTruthCsv(gaze_truth));
+  A3D_RETURN_IF_ERROR(CreateParent(fixations));
+  return WriteFixationsCsv(TrueFixations(truth), fixations);
+}
+
 absl::Status WriteTrueFaceRois(const fs::path& scene_ply, const ResultPaths& results) {
   A3D_ASSIGN_OR_RETURN(const TriangleMesh mesh, ReadPly(scene_ply));
   if (mesh.face_roi.empty()) {
@@ -70,6 +77,7 @@ absl::Status WriteGroundTruthResults(const fs::path& data_dir, const fs::path& r
     A3D_RETURN_IF_ERROR(CopyFile(truth.CameraTrajectory(participant),
                                  results.CameraTrajectory(participant)));
     A3D_RETURN_IF_ERROR(WriteTrueGazeHits(truth.GazeTruth(participant), results.GazeHits(participant)));
+    A3D_RETURN_IF_ERROR(WriteTrueFixations(truth.GazeTruth(participant), results.Fixations(participant)));
   }
   A3D_RETURN_IF_ERROR(CopyFile(truth.roi2d_csv, results.roi2d_detections));
   A3D_RETURN_IF_ERROR(WriteTrueFaceRois(truth.scene_ply, results));

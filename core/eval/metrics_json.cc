@@ -99,6 +99,17 @@ Json ToJson(const GazeErrors& errors) {
   return json;
 }
 
+Json ToJson(const FixationScores& scores) {
+  const SampleSummary onset = Summarize(scores.onset_error_ms);
+  const bool none = onset.count == 0;
+  return {{"true_fixations", scores.true_fixations},
+          {"detected_fixations", scores.detected_fixations},
+          {"found", scores.found},
+          {"found_share", OrNull(Share(scores.found, scores.true_fixations))},
+          {"onset_error_ms_mean", none ? Json(nullptr) : Json(onset.mean)},
+          {"onset_error_ms_median", none ? Json(nullptr) : Json(onset.median)}};
+}
+
 Json ToJson(const Roi2dMetrics& metrics) {
   Json json = DetectionCountsJson(metrics.all);
   Json per_roi = Json::object();

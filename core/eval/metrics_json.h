@@ -5,6 +5,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/eval/aoi_compare.h"
+#include "core/eval/fixation_metrics.h"
 #include "core/eval/gaze_metrics.h"
 #include "core/eval/localization_metrics.h"
 #include "core/eval/mesh_metrics.h"
@@ -19,6 +20,7 @@ nlohmann::json ToJson(const TrajectoryErrors& errors);
 nlohmann::json ToJson(const MeshMetrics& metrics);
 nlohmann::json ToJson(const LocalizationMetrics& metrics);
 nlohmann::json ToJson(const GazeErrors& errors);
+nlohmann::json ToJson(const FixationScores& scores);
 nlohmann::json ToJson(const Roi2dMetrics& metrics);
 nlohmann::json ToJson(const Roi3dOverlap& overlap);
 nlohmann::json ToJson(const AoiComparison& comparison);

@@ -133,6 +133,28 @@ absl::StatusOr<std::vector<GazeHit>> ReadGazeHitsCsv(const std::filesystem::path
   return hits;
 }
 
+absl::StatusOr<std::vector<FixationInterval>> ReadFixationsCsv(const std::filesystem::path& path) {
+  A3D_ASSIGN_OR_RETURN(const DelimitedTable table, ReadCsv(path));
+  A3D_ASSIGN_OR_RETURN(const auto c, RequireColumns<2>(table, {"start_ns", "end_ns"}));
+  std::vector<FixationInterval> fixations;
+  fixations.reserve(table.rows().size());
+  for (const Row& row : table.rows()) {
+    FixationInterval fixation;
+    A3D_ASSIGN_OR_RETURN(fixation.start_ns, table.GetInt(row, c[0]));
+    A3D_ASSIGN_OR_RETURN(fixation.end_ns, table.GetInt(row, c[1]));
+    if (fixation.end_ns < fixation.start_ns) {
+      return absl::InvalidArgumentError(absl::StrCat(table.Where(row), ": column 'end_ns': ", fixation.end_ns,
+                                                     " is before start_ns ", fixation.start_ns));
+    }
+    if (!fixations.empty() && fixation.start_ns < fixations.back().start_ns) {
+      return absl::InvalidArgumentError(absl::StrCat(table.Where(row), ": column 'start_ns': ", fixation.start_ns,
+                                                     " is before the previous row's (rows must be in time order)"));
+    }
+    fixations.push_back(fixation);
+  }
+  return fixations;
+}
+
 std::optional<Polygon2d> ParsePolygonPx(std::string_view text) {
   std::vector<double> numbers;
   for (absl::string_view part : absl::StrSplit(ToAbsl(text), ' ', absl::SkipEmpty())) {
@@ -195,6 +217,15 @@ absl::Status WriteGazeHitsCsv(const std::vector<GazeHit>& hits, const std::files
   for (const GazeHit& hit : hits) {
     absl::StrAppend(&text, hit.timestamp_ns, ",", FormatOptionalPoint(hit.p_hit_world), ",",
                     hit.face_id, ",", hit.roi_id, "\n");
+  }
+  return WriteFileAtomically(path, text);
+}
+
+absl::Status WriteFixationsCsv(const std::vector<FixationInterval>& fixations, const std::filesystem::path& path) {
+  std::string text = "start_ns,end_ns,duration_ms,samples,point_x_m,point_y_m,point_z_m,face_id,roi_id,dispersion_deg\n";
+  for (const FixationInterval& fixation : fixations) {
+    absl::StrAppend(&text, fixation.start_ns, ",", fixation.end_ns, ",",
+                    FormatDoubleExact(1e-6 * static_cast<double>(fixation.end_ns - fixation.start_ns)), ",,,,,-1,-1,\n");
   }
   return WriteFileAtomically(path, text);
 }

@@ -37,6 +37,13 @@ struct GazeHit {
   int roi_id = -1;
 };
 
+// One row of OUT/gaze/<participant>/fixations.csv (the times are what is scored), or a
+// true fixation.
+struct FixationInterval {
+  int64_t start_ns = 0;
+  int64_t end_ns = 0;  // >= start_ns; the time of the fixation's last sample
+};
+
 // One row of roi2d.csv / detections.csv: an ROI's polygon in one HD frame.
 struct RoiPolygon {
   int64_t frame_index = 0;
@@ -60,7 +67,11 @@ struct RoiDefinition {
 };
 
 absl::StatusOr<std::vector<GazeTruthSample>> ReadGazeTruthCsv(const std::filesystem::path& path);
+// Columns are found by name; others (map-gaze writes the status, gaze pixel, distance and
+// ray besides) are ignored.
 absl::StatusOr<std::vector<GazeHit>> ReadGazeHitsCsv(const std::filesystem::path& path);
+// Columns start_ns and end_ns (end >= start, rows in time order); others are ignored.
+absl::StatusOr<std::vector<FixationInterval>> ReadFixationsCsv(const std::filesystem::path& path);
 absl::StatusOr<std::vector<RoiPolygon>> ReadRoiPolygonsCsv(const std::filesystem::path& path);
 // face_id must be in [0, face_count) (face_count < 0: only non-negative).
 absl::StatusOr<std::vector<FaceRoiLabel>> ReadFaceRoiCsv(const std::filesystem::path& path,
@@ -69,6 +80,8 @@ absl::StatusOr<std::vector<RoiDefinition>> ReadRoisJson(const std::filesystem::p
 
 // Written atomically with numbers that read back exactly.
 absl::Status WriteGazeHitsCsv(const std::vector<GazeHit>& hits, const std::filesystem::path& path);
+// With map-gaze's columns (docs/formats.md); the point, face, ROI and dispersion empty / -1.
+absl::Status WriteFixationsCsv(const std::vector<FixationInterval>& fixations, const std::filesystem::path& path);
 absl::Status WriteFaceRoiCsv(const std::vector<FaceRoiLabel>& labels,
                              const std::filesystem::path& path);
 

@@ -54,6 +54,38 @@ TEST(GazeHitsCsvTest, WriteReadRoundTripsExactly) {
   EXPECT_FALSE(read[1].p_hit_world.has_value());
 }
 
+// map-gaze writes more columns than a3d-eval reads, in its own order: found by name.
+TEST(GazeHitsCsvTest, ExtraColumnsInAnyOrderAreIgnored) {
+  TempDir dir;
+  WriteTextFile(dir / "gaze_hits.csv",
+                "timestamp_ns,status,gaze_x_px,gaze_y_px,point_x_m,point_y_m,point_z_m,face_id,roi_id,distance_m,"
+                "origin_x_m,origin_y_m,origin_z_m,direction_x,direction_y,direction_z\n"
+                "5,hit,10,20,1,2,3,7,-1,1.5,0,0,0,0,0,1\n"
+                "6,invalid_sample,,,,,,-1,-1,,,,,,,\n");
+  const std::vector<GazeHit> read = ReadGazeHitsCsv(dir / "gaze_hits.csv").value();
+  ASSERT_EQ(read.size(), 2u);
+  EXPECT_EQ(*read[0].p_hit_world, Eigen::Vector3d(1, 2, 3));
+  EXPECT_EQ(read[0].face_id, 7);
+  EXPECT_FALSE(read[1].p_hit_world.has_value());
+}
+
+TEST(FixationsCsvTest, ReadsTimesAndChecksTheirOrder) {
+  TempDir dir;
+  const std::vector<FixationInterval> written = {{100, 400}, {500, 500}};
+  ASSERT_TRUE(WriteFixationsCsv(written, dir / "fixations.csv").ok());
+  const std::vector<FixationInterval> read = ReadFixationsCsv(dir / "fixations.csv").value();
+  ASSERT_EQ(read.size(), 2u);
+  EXPECT_EQ(read[0].start_ns, 100);
+  EXPECT_EQ(read[1].end_ns, 500);
+  WriteTextFile(dir / "backwards.csv", "start_ns,end_ns\n100,50\n");
+  EXPECT_THAT(ErrorOf(ReadFixationsCsv(dir / "backwards.csv").status()),
+              HasSubstr("backwards.csv:2: column 'end_ns': 50 is before start_ns 100"));
+  WriteTextFile(dir / "unordered.csv", "start_ns,end_ns\n100,150\n50,60\n");
+  EXPECT_THAT(ErrorOf(ReadFixationsCsv(dir / "unordered.csv").status()), HasSubstr("unordered.csv:3: column 'start_ns'"));
+  WriteTextFile(dir / "no_end.csv", "start_ns,duration_ms\n100,5\n");
+  EXPECT_THAT(ErrorOf(ReadFixationsCsv(dir / "no_end.csv").status()), HasSubstr("missing column 'end_ns'"));
+}
+
 TEST(PolygonPxTest, ParsesPairsOfAtLeastThreeVertices) {
   EXPECT_EQ(ParsePolygonPx("1 2  3 4 5 6.5")->size(), 3u);
   EXPECT_FALSE(ParsePolygonPx("1 2 3 4").has_value());
