@@ -3,10 +3,12 @@
 #   a3d_worker_stages  the stage registry and the stages; core only, no gRPC
 #   a3d_worker_lib     the lease loop (gRPC), so tests can run it in-process
 add_library(a3d_worker_stages STATIC
-  stage.cc ingest_stage.cc build_model_stage.cc fuse_mesh_stage.cc ingest_scan.cc ingest_recording.cc thumbnails.cc pipeline.cc)
+  stage.cc ingest_stage.cc build_model_stage.cc fuse_mesh_stage.cc ingest_scan.cc ingest_recording.cc thumbnails.cc
+  localize_recording_stage.cc map_gaze_stage.cc gaze_tables.cc pipeline.cc)
 target_include_directories(a3d_worker_stages PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(a3d_worker_stages
-  PUBLIC a3d_importers a3d_scan a3d_capture a3d_slam a3d_fusion a3d_util nlohmann_json::nlohmann_json
+  PUBLIC a3d_importers a3d_scan a3d_capture a3d_slam a3d_localization a3d_gaze a3d_fusion a3d_util
+         nlohmann_json::nlohmann_json
   PRIVATE opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
 target_compile_options(a3d_worker_stages PRIVATE -Wall -Wextra -Wno-unused-parameter)
 
@@ -20,8 +22,17 @@ target_link_libraries(a3d-worker PRIVATE a3d_worker_lib CLI11::CLI11 fmt::fmt)
 
 # Stages on small generated scans and recordings (scan_testing.cc writes the scan images).
 a3d_test(NAME worker_stages_test
-  SOURCES ingest_stage_test.cc fuse_mesh_stage_test.cc workers_testing.cc ${PROJECT_SOURCE_DIR}/core/scan/scan_testing.cc
-  DEPS a3d_worker_stages opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
+  SOURCES ingest_stage_test.cc fuse_mesh_stage_test.cc map_gaze_stage_test.cc workers_testing.cc
+          ${PROJECT_SOURCE_DIR}/core/scan/scan_testing.cc
+  DEPS a3d_worker_stages a3d_eval opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
+
+# localize-recording on the builder's revisit scan, which a3d_sim renders (a test-only link).
+if(TARGET a3d_sim)
+  a3d_test(NAME localize_recording_stage_test
+    SOURCES localize_recording_stage_test.cc workers_testing.cc ${PROJECT_SOURCE_DIR}/core/slam/revisit_scan_testing.cc
+            ${PROJECT_SOURCE_DIR}/core/scan/scan_testing.cc
+    DEPS a3d_worker_stages a3d_sim opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
+endif()
 
 # The lease loop against an in-process fake server (proto/rpc/fake_services.h).
 a3d_test(NAME worker_lease_test

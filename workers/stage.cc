@@ -9,6 +9,8 @@
 #include "workers/build_model_stage.h"
 #include "workers/fuse_mesh_stage.h"
 #include "workers/ingest_stage.h"
+#include "workers/localize_recording_stage.h"
+#include "workers/map_gaze_stage.h"
 
 namespace a3d::workers {
 namespace fs = std::filesystem;
@@ -21,6 +23,11 @@ const std::vector<StageInfo>& Stages() {
        RunBuildModel},
       {"fuse-mesh", "dense textured mesh of a scan: block TSDF fusion with the model's poses, marching cubes; PLY + glTF",
        RunFuseMesh},
+      {"localize-recording",
+       "every scene frame of an ETG recording localized in the model: TUM trajectory, per-frame status, report",
+       RunLocalizeRecording},
+      {"map-gaze", "gaze of a recording cast into the mesh: 3D gaze hits, fixations (I-VT / I-DT), saliency heat map",
+       RunMapGaze},
   };
   return stages;
 }
@@ -109,6 +116,44 @@ absl::StatusOr<bool> BoolParameter(const json& parameters, const std::string& ke
   if (value == "true" || value == "1") return true;
   if (value == "false" || value == "0") return false;
   return WrongType(key, value, "true or false");
+}
+
+absl::StatusOr<int> IntParameterIn(const json& parameters, const std::string& key, int default_value, int min_value,
+                                   int max_value) {
+  A3D_ASSIGN_OR_RETURN(const int64_t value, IntParameter(parameters, key, default_value));
+  if (value < min_value || value > max_value) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("parameter '", key, "' must be in [", min_value, ", ", max_value, "], got ", value));
+  }
+  return static_cast<int>(value);
+}
+
+absl::StatusOr<double> DoubleParameterIn(const json& parameters, const std::string& key, double default_value,
+                                         double min_value, double max_value) {
+  if (!parameters.contains(key)) return default_value;
+  const json& value = parameters.at(key);
+  double number = 0;
+  if (value.is_number()) {
+    number = value.get<double>();
+  } else if (!value.is_string() || !absl::SimpleAtod(value.get<std::string>(), &number)) {
+    return WrongType(key, value, "a number");
+  }
+  if (!(number >= min_value && number <= max_value)) {  // NaN fails too
+    return absl::InvalidArgumentError(
+        absl::StrCat("parameter '", key, "' must be in [", min_value, ", ", max_value, "], got ", value.dump()));
+  }
+  return number;
+}
+
+std::optional<StageInput> FindStageInput(const StageContext& context, const std::string& name,
+                                         const std::string& path_parameter) {
+  if (const auto input = context.input_files.find(name); input != context.input_files.end()) {
+    return StageInput{input->second, absl::StrCat("job input '", name, "'")};
+  }
+  if (path_parameter.empty()) return std::nullopt;
+  fs::path path = path_parameter;
+  if (path.is_relative()) path = context.input_dir / path;
+  return StageInput{path, path.string()};
 }
 
 absl::Status CheckParameterKeys(const json& parameters, const std::vector<std::string>& known) {

@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <functional>
 #include <map>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -69,6 +70,21 @@ absl::StatusOr<std::string> StringParameter(const nlohmann::json& parameters, co
 absl::StatusOr<int64_t> IntParameter(const nlohmann::json& parameters, const std::string& key,
                                      int64_t default_value);
 absl::StatusOr<bool> BoolParameter(const nlohmann::json& parameters, const std::string& key, bool default_value);
+// Numbers (JSON or text) within [min_value, max_value]; InvalidArgument naming the key and
+// the bounds otherwise.
+absl::StatusOr<int> IntParameterIn(const nlohmann::json& parameters, const std::string& key, int default_value,
+                                   int min_value, int max_value);
+absl::StatusOr<double> DoubleParameterIn(const nlohmann::json& parameters, const std::string& key,
+                                         double default_value, double min_value, double max_value);
+
+// An input a stage takes either from the job (`input_files[name]`, which the server fills)
+// or from a path parameter (relative to the input folder, or absolute), in that order.
+struct StageInput {
+  std::filesystem::path path;
+  std::string description;  // "job input 'model'" or the path, for reports and errors
+};
+std::optional<StageInput> FindStageInput(const StageContext& context, const std::string& name,
+                                         const std::string& path_parameter);
 // InvalidArgument naming the first key not in `known` (catches typos in --param).
 absl::Status CheckParameterKeys(const nlohmann::json& parameters, const std::vector<std::string>& known);
 

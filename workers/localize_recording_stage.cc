@@ -1,0 +1,328 @@
+#include "workers/localize_recording_stage.h"
+
+#include <algorithm>
+#include <chrono>
+#include <memory>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "core/importers/detect.h"
+#include "core/localization/sequence_localizer.h"
+#include "core/scan/tum_format.h"
+#include "core/slam/model.h"
+#include "core/util/file_io.h"
+#include "core/util/status.h"
+
+namespace a3d::workers {
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using localization::FrameLocalization;
+using localization::FrameStatus;
+
+double SecondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
+
+constexpr int kProgressEveryFrames = 24;
+constexpr double kLowRate = 0.5;
+
+absl::Status ReadSequenceParameters(const json& p, localization::SequenceLocalizerOptions* o) {
+  A3D_ASSIGN_OR_RETURN(o->fill_backwards, BoolParameter(p, "fill_backwards", o->fill_backwards));
+  A3D_ASSIGN_OR_RETURN(o->correct_drift, BoolParameter(p, "correct_drift", o->correct_drift));
+  A3D_ASSIGN_OR_RETURN(o->max_fill_frames, IntParameterIn(p, "max_fill_frames", o->max_fill_frames, 1, 10000));
+  return absl::OkStatus();
+}
+
+absl::Status ReadLocalizerParameters(const json& p, localization::LocalizerOptions* o) {
+  A3D_ASSIGN_OR_RETURN(o->tracking, BoolParameter(p, "tracking", o->tracking));
+  A3D_ASSIGN_OR_RETURN(o->retrieval_candidates,
+                       IntParameterIn(p, "retrieval_candidates", o->retrieval_candidates, 1, 100));
+  A3D_ASSIGN_OR_RETURN(o->min_inliers, IntParameterIn(p, "min_inliers", o->min_inliers, 6, 10000));
+  A3D_ASSIGN_OR_RETURN(o->tracking_min_inliers,
+                       IntParameterIn(p, "tracking_min_inliers", o->tracking_min_inliers, 6, 10000));
+  A3D_ASSIGN_OR_RETURN(o->max_frames_per_anchor,
+                       IntParameterIn(p, "max_frames_per_anchor", o->max_frames_per_anchor, 1, 10000));
+  A3D_ASSIGN_OR_RETURN(o->ransac_threshold_px,
+                       DoubleParameterIn(p, "ransac_threshold_px", o->ransac_threshold_px, 0.1, 100));
+  A3D_ASSIGN_OR_RETURN(o->ransac_iterations, IntParameterIn(p, "ransac_iterations", o->ransac_iterations, 10, 100000));
+  A3D_ASSIGN_OR_RETURN(o->match_ratio, DoubleParameterIn(p, "match_ratio", o->match_ratio, 0.1, 1));
+  A3D_ASSIGN_OR_RETURN(o->sift.max_features, IntParameterIn(p, "max_features", o->sift.max_features, 100, 20000));
+  A3D_ASSIGN_OR_RETURN(o->max_jump_m, DoubleParameterIn(p, "max_jump_m", o->max_jump_m, 0, 1000));
+  A3D_ASSIGN_OR_RETURN(o->max_speed_m_s, DoubleParameterIn(p, "max_speed_m_s", o->max_speed_m_s, 0, 100));
+  A3D_ASSIGN_OR_RETURN(o->search_width_px, IntParameterIn(p, "search_width_px", o->search_width_px, 64, 10000));
+  return absl::OkStatus();
+}
+
+// A model folder, or build-model's output folder with the model in model/ (what
+// `a3d-worker run build-model --out DIR` leaves).
+fs::path ModelFolder(const fs::path& path) {
+  std::error_code error;
+  if (!fs::exists(path / "model.json", error) && fs::exists(path / "model" / "model.json", error))
+    return path / "model";
+  return path;
+}
+
+// The scene video, decoded frame by frame into grey images of the calibrated size. OpenCV's
+// exceptions end here.
+class FrameReader {
+ public:
+  static absl::StatusOr<FrameReader> Open(const fs::path& video, const Camera& camera) {
+    FrameReader reader(video, camera);
+    try {
+      reader.capture_->open(video.string(), cv::CAP_FFMPEG);
+    } catch (const cv::Exception& e) {
+      return absl::DataLossError(absl::StrCat(video.string(), ": cannot open the scene video: ", e.what()));
+    }
+    if (!reader.capture_->isOpened())
+      return absl::DataLossError(absl::StrCat(video.string(), ": cannot open the scene video"));
+    return reader;
+  }
+
+  // The next frame, or nullopt at the end of the video.
+  absl::StatusOr<std::optional<features::GrayImage>> Next() {
+    bool read = false;
+    try {
+      read = capture_->read(bgr_);
+    } catch (const cv::Exception& e) {
+      return absl::DataLossError(absl::StrCat(video_.string(), ": cannot decode frame ", index_, ": ", e.what()));
+    }
+    if (!read || bgr_.empty()) return std::optional<features::GrayImage>();
+    if (bgr_.cols != camera_.width || bgr_.rows != camera_.height) {
+      return absl::InvalidArgumentError(absl::StrFormat(
+          "%s: frame %d is %dx%d but the scene camera calibration (recording.json scene_camera) is %dx%d",
+          video_.string(), index_, bgr_.cols, bgr_.rows, camera_.width, camera_.height));
+    }
+    if (bgr_.channels() == 1) {
+      gray_ = bgr_;
+    } else {
+      cv::cvtColor(bgr_, gray_, bgr_.channels() == 4 ? cv::COLOR_BGRA2GRAY : cv::COLOR_BGR2GRAY);
+    }
+    ++index_;
+    features::GrayImage image{gray_.cols, gray_.rows, {}};
+    image.pixels.resize(static_cast<size_t>(gray_.cols) * gray_.rows);
+    for (int y = 0; y < gray_.rows; ++y)
+      std::copy_n(gray_.ptr<uint8_t>(y), gray_.cols, &image.pixels[static_cast<size_t>(y) * gray_.cols]);
+    return std::optional<features::GrayImage>(std::move(image));
+  }
+
+ private:
+  FrameReader(fs::path video, const Camera& camera) : video_(std::move(video)), camera_(camera) {}
+  fs::path video_;
+  Camera camera_;
+  std::unique_ptr<cv::VideoCapture> capture_ = std::make_unique<cv::VideoCapture>();
+  cv::Mat bgr_, gray_;
+  int index_ = 0;
+};
+
+struct Localized {
+  std::vector<FrameLocalization> frames;
+  double decode_s = 0;
+  double localize_s = 0;
+  bool video_one_frame_short = false;
+  int backward_filled = 0;
+  int drift_corrected = 0;
+};
+
+absl::StatusOr<Localized> LocalizeFrames(const StageContext& context, const Recording& recording,
+                                         localization::SequenceLocalizer& localizer, int max_frames) {
+  const std::vector<int64_t>& timestamps = recording.scene_video.frame_timestamps_ns;
+  const size_t count = max_frames > 0 ? std::min<size_t>(timestamps.size(), max_frames) : timestamps.size();
+  A3D_ASSIGN_OR_RETURN(FrameReader reader,
+                       FrameReader::Open(recording.scene_video.video_path, *recording.scene_camera));
+  Localized out;
+  for (size_t i = 0; i < count; ++i) {
+    A3D_RETURN_IF_ERROR(context.progress.CheckCancelled("localize-recording"));
+    if (i % kProgressEveryFrames == 0) {
+      context.progress.Report(0.05 + 0.9 * static_cast<double>(i) / count,
+                              absl::StrFormat("frame %d of %d", i + 1, count));
+    }
+    const auto decode_start = Clock::now();
+    A3D_ASSIGN_OR_RETURN(std::optional<features::GrayImage> image, reader.Next());
+    out.decode_s += SecondsSince(decode_start);
+    if (!image) {
+      // One frame fewer than timestamps is a container rounding (ingest accepts it too).
+      if (i + 1 == timestamps.size()) {
+        out.video_one_frame_short = true;
+        break;
+      }
+      return absl::DataLossError(absl::StrCat(recording.scene_video.video_path.string(),
+                                              ": the scene video decodes to ", i, " frames but the recording has ",
+                                              timestamps.size(), " frame timestamps"));
+    }
+    const auto localize_start = Clock::now();
+    A3D_RETURN_IF_ERROR(localizer.Add(*image, timestamps[i]));
+    out.localize_s += SecondsSince(localize_start);
+  }
+  // The backward fill and the drift correction revise earlier frames: results at the end.
+  out.frames = localizer.results();
+  out.backward_filled = localizer.backward_filled();
+  out.drift_corrected = localizer.drift_corrected();
+  return out;
+}
+
+// The longest run of consecutive lost frames, as report.json's "longest_loss" (null when no
+// frame was lost). Its length in time runs from its first lost frame to the next frame (or,
+// at the end of the recording, one median frame interval past its last).
+json LongestLoss(const std::vector<FrameLocalization>& frames) {
+  size_t best_first = 0, best_count = 0;
+  for (size_t i = 0; i < frames.size();) {
+    if (frames[i].status != FrameStatus::kLost) {
+      ++i;
+      continue;
+    }
+    size_t j = i;
+    while (j < frames.size() && frames[j].status == FrameStatus::kLost) ++j;
+    if (j - i > best_count) {
+      best_first = i;
+      best_count = j - i;
+    }
+    i = j;
+  }
+  if (best_count == 0) return nullptr;
+  std::vector<int64_t> intervals;
+  for (size_t i = 1; i < frames.size(); ++i) intervals.push_back(frames[i].timestamp_ns - frames[i - 1].timestamp_ns);
+  std::nth_element(intervals.begin(), intervals.begin() + intervals.size() / 2, intervals.end());
+  const int64_t median_interval_ns = intervals.empty() ? 0 : intervals[intervals.size() / 2];
+  const size_t last = best_first + best_count - 1;
+  const int64_t end_ns =
+      last + 1 < frames.size() ? frames[last + 1].timestamp_ns : frames[last].timestamp_ns + median_interval_ns;
+  return {{"frames", best_count},
+          {"seconds", 1e-9 * static_cast<double>(end_ns - frames[best_first].timestamp_ns)},
+          {"first_frame", best_first},
+          {"last_frame", last},
+          {"first_timestamp_ns", frames[best_first].timestamp_ns},
+          {"last_timestamp_ns", frames[last].timestamp_ns}};
+}
+
+std::vector<std::string> Warnings(size_t frames, double rate) {
+  if (frames == 0) return {"the recording has no scene frames to localize"};
+  if (rate == 0) return {"no frame of the recording localized in the model: is it a recording of this place?"};
+  if (rate < kLowRate) {
+    return {
+        absl::StrFormat("only %.1f %% of the frames localized in the model (below %.0f %%): is the recording of this "
+                        "place, and does the model cover where the participant went?",
+                        100 * rate, 100 * kLowRate)};
+  }
+  return {};
+}
+
+std::string FramesCsv(const std::vector<FrameLocalization>& frames) {
+  std::string text = "timestamp_ns,status,inliers,matches\n";
+  for (const FrameLocalization& frame : frames) {
+    absl::StrAppend(&text, frame.timestamp_ns, ",", ToAbsl(localization::FrameStatusName(frame.status)), ",",
+                    frame.inliers, ",", frame.matches, "\n");
+  }
+  return text;
+}
+
+absl::StatusOr<Recording> ReadRecordingToLocalize(const StageContext& context, const std::string& format) {
+  A3D_ASSIGN_OR_RETURN(Recording recording, ImportRecording(context.input_dir, format, ImportOptions{}));
+  if (!recording.scene_camera) {
+    return absl::FailedPreconditionError(
+        "the recording has no scene camera calibration (recording.json scene_camera): localization needs the "
+        "intrinsics");
+  }
+  if (recording.scene_video.video_path.empty()) {
+    return absl::FailedPreconditionError("the recording has no scene video: there are no frames to localize");
+  }
+  return recording;
+}
+
+}  // namespace
+
+absl::StatusOr<LocalizeRecordingParameters> LocalizeRecordingParametersFrom(const json& p) {
+  A3D_RETURN_IF_ERROR(CheckParameterKeys(
+      p, {"model", "format", "tracking", "retrieval_candidates", "min_inliers", "tracking_min_inliers",
+          "max_frames_per_anchor", "ransac_threshold_px", "ransac_iterations", "match_ratio", "max_features",
+          "max_jump_m", "max_speed_m_s", "search_width_px", "fill_backwards", "correct_drift", "max_fill_frames",
+          "max_frames", "scan_id"}));
+  LocalizeRecordingParameters out;
+  A3D_ASSIGN_OR_RETURN(out.model, StringParameter(p, "model", ""));
+  A3D_ASSIGN_OR_RETURN(out.format, StringParameter(p, "format", out.format));
+  A3D_RETURN_IF_ERROR(ReadSequenceParameters(p, &out.sequence));
+  A3D_RETURN_IF_ERROR(ReadLocalizerParameters(p, &out.sequence.localizer));
+  A3D_ASSIGN_OR_RETURN(out.max_frames, IntParameterIn(p, "max_frames", 0, 0, 100'000'000));
+  // scan_id chooses the model on the server (server/README.md); the stage only checks it.
+  A3D_ASSIGN_OR_RETURN(const int64_t scan_id, IntParameter(p, "scan_id", 0));
+  if (scan_id < 0) return absl::InvalidArgumentError("parameter 'scan_id' must be a scan id (> 0)");
+  return out;
+}
+
+absl::StatusOr<StageResult> RunLocalizeRecording(const StageContext& context) {
+  A3D_ASSIGN_OR_RETURN(const LocalizeRecordingParameters parameters,
+                       LocalizeRecordingParametersFrom(context.parameters));
+  if (!context.subject_kind.empty() && context.subject_kind != "recording") {
+    return absl::InvalidArgumentError(
+        absl::StrCat("localize-recording works on a recording, not a ", context.subject_kind));
+  }
+  const auto start = Clock::now();
+  context.progress.Report(0.0, "reading the recording and the model");
+  A3D_ASSIGN_OR_RETURN(const Recording recording, ReadRecordingToLocalize(context, parameters.format));
+  std::optional<StageInput> model_input = FindStageInput(context, "model", parameters.model);
+  if (!model_input) {
+    return absl::FailedPreconditionError(
+        "localize-recording needs a model: run build-model first (the server then passes the study's newest model) or "
+        "give --param model=DIR");
+  }
+  const fs::path model_dir = ModelFolder(model_input->path);
+  absl::StatusOr<slam::Model> model = slam::ReadModel(model_dir);
+  if (!model.ok()) return Annotate(model.status(), absl::StrCat("model ", model_input->description));
+  absl::StatusOr<std::unique_ptr<localization::SequenceLocalizer>> localizer =
+      localization::SequenceLocalizer::Create(&*model, *recording.scene_camera, parameters.sequence);
+  if (!localizer.ok()) return Annotate(localizer.status(), absl::StrCat("model ", model_input->description));
+  const double read_s = SecondsSince(start);
+
+  A3D_ASSIGN_OR_RETURN(const Localized localized,
+                       LocalizeFrames(context, recording, **localizer, parameters.max_frames));
+  context.progress.Report(0.96, "writing the trajectory");
+  std::vector<TimedPose> poses;
+  int counts[3] = {0, 0, 0};
+  for (const FrameLocalization& frame : localized.frames) {
+    ++counts[static_cast<int>(frame.status)];
+    if (frame.status != FrameStatus::kLost) poses.push_back({frame.timestamp_ns, frame.world_from_camera});
+  }
+  A3D_RETURN_IF_ERROR(WriteFileAtomically(context.output_dir / "camera_trajectory.txt", FormatTumTrajectory(poses)));
+  A3D_RETURN_IF_ERROR(WriteFileAtomically(context.output_dir / "frames.csv", FramesCsv(localized.frames)));
+
+  const size_t frames = localized.frames.size();
+  const double rate = frames > 0 ? static_cast<double>(poses.size()) / frames : 0.0;
+  json report = {
+      {"frames", frames},
+      {"frame_timestamps", recording.scene_video.frame_timestamps_ns.size()},
+      {"video_one_frame_short", localized.video_one_frame_short},
+      {"tracked", counts[static_cast<int>(FrameStatus::kTracked)]},
+      {"relocalized", counts[static_cast<int>(FrameStatus::kRelocalized)]},
+      {"lost", counts[static_cast<int>(FrameStatus::kLost)]},
+      {"localization_rate", rate},
+      {"frames_per_second", localized.localize_s > 0 ? frames / localized.localize_s : 0.0},
+      {"decode_seconds", localized.decode_s},
+      {"localize_seconds", localized.localize_s},
+      {"longest_loss", LongestLoss(localized.frames)},
+      {"backward_filled", localized.backward_filled},
+      {"drift_corrected", localized.drift_corrected},
+      {"tracking", parameters.sequence.localizer.tracking},
+      {"model",
+       {{"source", model_input->description},
+        {"keyframes", model->keyframes.size()},
+        {"landmarks", model->landmarks.size()}}},
+      {"scene_camera", {{"width", recording.scene_camera->width}, {"height", recording.scene_camera->height}}},
+      {"warnings", Warnings(frames, rate)},
+      {"timings_s", {{"read", read_s}, {"total", SecondsSince(start)}}}};
+  A3D_RETURN_IF_ERROR(WriteFileAtomically(context.output_dir / "report.json", report.dump(2) + "\n"));
+
+  StageResult result;
+  result.summary = report;
+  result.outputs = {{"trajectory", "camera_trajectory.txt"}, {"frames", "frames.csv"}, {"summary", "report.json"}};
+  result.headline = absl::StrFormat(
+      "%d of %d frames localized (%.1f %%): %d tracked, %d relocalized, %d lost; %.1f frames/s%s", poses.size(), frames,
+      100 * rate, counts[0], counts[1], counts[2], report["frames_per_second"].get<double>(),
+      report["warnings"].empty() ? "" : "; warning: " + report["warnings"][0].get<std::string>());
+  return result;
+}
+
+}  // namespace a3d::workers

@@ -1,0 +1,47 @@
+#pragma once
+// Stage "localize-recording" (issue 7): every scene-video frame of an ETG recording localized
+// in a built model (core/localization/sequence_localizer.h over localizer.h: flow tracking
+// of the matched landmarks, a full search through the model's retrieval index and PnP RANSAC
+// with the scene camera's own model when tracking degrades, lost stretches filled backwards
+// from the frame found again, drift of unconfirmed flow taken out). Writes
+//   camera_trajectory.txt  TUM, world_from_camera of the localized frames only (what
+//                          a3d-eval scores as localization/<P>/camera_trajectory.txt)
+//   frames.csv             timestamp_ns,status,inliers,matches for every frame
+//   report.json            frames, tracked / relocalized / lost, localization_rate, frames
+//                          per second, decode seconds, the longest loss, the model, warnings
+// and returns them as outputs "trajectory", "frames" and "summary". A recording of another
+// place completes with rate 0, an empty trajectory and a warning; no pose is invented.
+//
+// Input folder: the recording (neutral format or any importer's; the scene camera comes
+// from it). The model: the job's input folder "model" (the server passes the study's newest
+// model) or parameter `model` (a model folder, or build-model's output folder holding one;
+// relative to the recording folder or absolute).
+//
+// Parameters (all optional): model, format (auto), tracking (true; false = a full search on
+// every frame), retrieval_candidates (5), min_inliers (25), tracking_min_inliers (30),
+// max_frames_per_anchor (10), ransac_threshold_px (4), ransac_iterations (300), match_ratio
+// (0.8), max_features (1500), max_jump_m (0.5), max_speed_m_s (1.5), search_width_px (640),
+// fill_backwards (true), correct_drift (true), max_fill_frames (48), max_frames (0: all),
+// scan_id (read by the server only, to choose the model). Defaults are LocalizerOptions' and
+// SequenceLocalizerOptions'.
+
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "core/localization/sequence_localizer.h"
+#include "workers/stage.h"
+
+namespace a3d::workers {
+
+struct LocalizeRecordingParameters {
+  std::string model;  // parameter `model`, empty when not given
+  std::string format = "auto";
+  localization::SequenceLocalizerOptions sequence;  // .localizer: the per-frame options
+  int max_frames = 0;                               // 0: every frame
+};
+
+absl::StatusOr<LocalizeRecordingParameters> LocalizeRecordingParametersFrom(const nlohmann::json& parameters);
+
+absl::StatusOr<StageResult> RunLocalizeRecording(const StageContext& context);
+
+}  // namespace a3d::workers
