@@ -164,15 +164,19 @@ absl::StatusOr<StageResult> LeasedJob::DownloadAndRun(const fs::path& job_dir) {
                                 },
                                 [this] { return ShouldStop(); }),
                        {}};
-  // Other inputs are single files (fuse-mesh's "trajectory"), next to the input folder.
+  // Other inputs sit next to the input folder: single files (fuse-mesh's "trajectory"), or
+  // folders when the blob is a FileTree (localize-recording's "model").
   for (const auto& [name, blob] : job_.inputs()) {
     if (name == "tree") continue;
-    const fs::path file = job_dir / "input_files" / name;
-    fs::create_directories(file.parent_path(), error);
-    if (error) return absl::InternalError(absl::StrCat(file.parent_path().string(), ": cannot create: ", error.message()));
-    absl::Status downloaded = rpc::DownloadBlobToFile(blobs_, blob, file, Transfer(0, kDownloadShare, "downloading inputs"));
+    const fs::path target = job_dir / "input_files" / name;
+    fs::create_directories(target.parent_path(), error);
+    if (error) return absl::InternalError(absl::StrCat(target.parent_path().string(), ": cannot create: ", error.message()));
+    const rpc::TransferOptions transfer = Transfer(0, kDownloadShare, absl::StrCat("downloading input '", name, "'"));
+    absl::Status downloaded = blob.media_type() == rpc::kTreeMediaType
+                                  ? rpc::DownloadTree(blobs_, blob, target, transfer)
+                                  : rpc::DownloadBlobToFile(blobs_, blob, target, transfer);
     if (!downloaded.ok()) return Annotate(downloaded, absl::StrCat("downloading input '", name, "'"));
-    context.input_files[name] = file;
+    context.input_files[name] = target;
   }
   const StageRunner run = options_.run_stage ? options_.run_stage : [](const std::string& type, const StageContext& c) {
     return RunStage(type, c);
@@ -233,8 +237,10 @@ JobOutcome LeasedJob::Fail(const absl::Status& status, bool retryable) {
   A3D_LOG_WARN("{} failed ({}): {}", name_, retryable ? "will be retried" : "bad input", status.ToString());
   // The reason names files as they are in the upload, not in this worker's job folder.
   std::string error(status.message());
-  const std::string input_prefix = (job_dir_ / "input").string() + "/";
-  for (size_t at; (at = error.find(input_prefix)) != std::string::npos;) error.erase(at, input_prefix.size());
+  // Extra inputs become their input name ("model/keyframes.bin: truncated ...").
+  for (const std::string& prefix : {(job_dir_ / "input").string() + "/", (job_dir_ / "input_files").string() + "/"}) {
+    for (size_t at; (at = error.find(prefix)) != std::string::npos;) error.erase(at, prefix.size());
+  }
   pb::CompleteJobRequest request;
   request.set_succeeded(false);
   request.set_error(error);

@@ -143,6 +143,51 @@ TEST_F(LeaseLoopTest, TransientStageErrorsAreRetryable) {
   }
 }
 
+// Inputs besides "tree": a FileTree blob (a model folder) arrives as a folder, any other
+// blob as a file, both named by the input in StageContext::input_files; errors name the
+// files by input, not by the worker's job folder.
+TEST_F(LeaseLoopTest, TreeInputsArriveAsFoldersAndFileInputsAsFiles) {
+  testing::WriteTextFile(dir_ / "model" / "model.json", "{}");
+  testing::WriteTextFile(dir_ / "model" / "sub" / "keyframes.bin", "KF");
+  testing::WriteTextFile(dir_ / "trajectory.txt", "# empty\n");
+  const pb::BlobRef model = UploadFolder(dir_ / "model");
+  EXPECT_EQ(model.media_type(), rpc::kTreeMediaType);
+  pb::BlobRef trajectory;
+  {
+    auto stub = pb::BlobService::NewStub(channel_);
+    rpc::TransferOptions transfer;
+    transfer.token = kToken;
+    auto uploaded = rpc::UploadFile(*stub, 1, dir_ / "trajectory.txt", "text/plain", transfer);
+    ASSERT_TRUE(uploaded.ok()) << uploaded.status();
+    trajectory = *uploaded;
+  }
+  const int64_t id = testing::AddJob(*state_, "localize-recording", UploadTinyRecording());
+  {
+    std::lock_guard<std::mutex> lock(state_->mutex);
+    (*state_->FindJob(id)->mutable_inputs())["model"] = model;
+    (*state_->FindJob(id)->mutable_inputs())["trajectory"] = trajectory;
+  }
+  std::map<std::string, fs::path> seen;
+  bool model_is_folder = false;
+  std::string keyframes, trajectory_text;
+  options_.run_stage = [&](const std::string& type, const StageContext& context) -> absl::StatusOr<StageResult> {
+    seen = context.input_files;
+    model_is_folder = fs::is_directory(context.input_files.at("model"));
+    keyframes = testing::ReadTextFile(context.input_files.at("model") / "sub" / "keyframes.bin");
+    trajectory_text = testing::ReadTextFile(context.input_files.at("trajectory"));
+    return absl::DataLossError((context.input_files.at("model") / "sub" / "keyframes.bin").string() + ": truncated");
+  };
+  const auto stats = RunOnce();
+  ASSERT_TRUE(stats.ok()) << stats.status();
+  EXPECT_EQ(seen.size(), 2u);
+  EXPECT_TRUE(model_is_folder);
+  EXPECT_EQ(keyframes, "KF");
+  EXPECT_EQ(trajectory_text, "# empty\n");
+  std::lock_guard<std::mutex> lock(state_->mutex);
+  ASSERT_EQ(state_->completions.size(), 1u);
+  EXPECT_EQ(state_->completions[0].error(), "model/sub/keyframes.bin: truncated");
+}
+
 TEST_F(LeaseLoopTest, LeaseLostAtTheFirstHeartbeatIsDroppedAndDoneOnce) {
   const int64_t id = testing::AddJob(*state_, "ingest", UploadTinyRecording());
   state_->heartbeat_hook = [this, id](const pb::HeartbeatRequest& request, pb::HeartbeatResponse*) {
