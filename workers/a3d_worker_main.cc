@@ -100,19 +100,24 @@ int RunAll(const fs::path& data, const fs::path& out, bool overwrite) {
   options.progress = ConsoleProgress();
   options.on_task = [](const a3d::workers::TaskOutcome& outcome) {
     const std::string what = outcome.status.ok() ? outcome.result.headline : std::string(outcome.status.message());
-    std::cout << fmt::format("{:<10} {:<18} {:<6} {:6.2f} s  {}\n", outcome.task.stage, outcome.task.subject,
-                             outcome.status.ok() ? "ok" : "FAILED", outcome.seconds, what)
+    const char* state = outcome.skipped ? "skipped" : outcome.status.ok() ? "ok" : "FAILED";
+    std::cout << fmt::format("{:<18} {:<18} {:<7} {:6.2f} s  {}\n", outcome.task.stage, outcome.task.subject, state,
+                             outcome.seconds, what)
               << std::flush;
   };
   const auto start = std::chrono::steady_clock::now();
   const auto outcomes = a3d::workers::RunPipeline(data, out, options);
   if (!outcomes.ok()) return Fail("run all", outcomes.status());
-  int failed = 0;
-  for (const auto& outcome : *outcomes) failed += !outcome.status.ok();
+  int failed = 0, skipped = 0;
+  for (const auto& outcome : *outcomes) {
+    failed += !outcome.status.ok();
+    skipped += outcome.skipped;
+  }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  std::cout << fmt::format("run all: {} tasks over {} stages, {} succeeded, {} failed in {:.1f} s; outputs in {}\n",
-                           outcomes->size(), a3d::workers::PipelineSteps().size(), outcomes->size() - failed, failed,
-                           seconds, out.string());
+  std::cout << fmt::format(
+      "run all: {} tasks over {} stages, {} succeeded, {} failed, {} skipped in {:.1f} s; outputs in {}\n",
+      outcomes->size(), a3d::workers::PipelineSteps().size(), outcomes->size() - failed - skipped, failed, skipped,
+      seconds, out.string());
   return failed == 0 ? 0 : 1;
 }
 

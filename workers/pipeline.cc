@@ -41,6 +41,53 @@ std::vector<PipelineTask> FuseMeshTasks(const CaptureFolder& capture, const fs::
   return {task};
 }
 
+bool Exists(const fs::path& path) {
+  std::error_code error;
+  return fs::exists(path, error);
+}
+
+// Every recording localized in the scan's model (OUT/slam/model), into
+// OUT/localization/<participant> (a3d-eval scores camera_trajectory.txt there). Skipped
+// when there is no model or the recording's ingest failed.
+std::vector<PipelineTask> LocalizeRecordingTasks(const CaptureFolder& capture, const fs::path& out_dir) {
+  std::vector<PipelineTask> tasks;
+  const fs::path model = out_dir / "slam" / "model";
+  for (const auto& [participant, dir] : capture.recordings) {
+    const std::string subject = absl::StrCat("recordings/", participant);
+    PipelineTask task{"localize-recording", subject, "recording", dir, out_dir / "localization" / participant};
+    task.parameters["model"] = fs::absolute(model).string();
+    if (!Exists(model / "model.json")) {
+      task.skip_reason = capture.scan_dir.empty() ? "no model: the capture has no scan"
+                                                  : "no model: build-model of the scan did not succeed";
+    } else if (!Exists(out_dir / "ingest" / subject)) {
+      task.skip_reason = absl::StrCat("the ingest of ", subject, " did not succeed");
+    }
+    tasks.push_back(std::move(task));
+  }
+  return tasks;
+}
+
+// Every recording's gaze cast into OUT/mesh/mesh.ply with its localized poses, into
+// OUT/gaze/<participant> (a3d-eval scores gaze_hits.csv and fixations.csv there).
+std::vector<PipelineTask> MapGazeTasks(const CaptureFolder& capture, const fs::path& out_dir) {
+  std::vector<PipelineTask> tasks;
+  const fs::path mesh = out_dir / "mesh" / "mesh.ply";
+  for (const auto& [participant, dir] : capture.recordings) {
+    const std::string subject = absl::StrCat("recordings/", participant);
+    const fs::path trajectory = out_dir / "localization" / participant / "camera_trajectory.txt";
+    PipelineTask task{"map-gaze", subject, "recording", dir, out_dir / "gaze" / participant};
+    task.parameters["mesh"] = fs::absolute(mesh).string();
+    task.parameters["trajectory"] = fs::absolute(trajectory).string();
+    if (!Exists(mesh)) {
+      task.skip_reason = "no mesh: fuse-mesh of the scan did not succeed";
+    } else if (!Exists(trajectory)) {
+      task.skip_reason = absl::StrCat("no camera trajectory: localize-recording of ", subject, " did not succeed");
+    }
+    tasks.push_back(std::move(task));
+  }
+  return tasks;
+}
+
 absl::Status PrepareOutput(const fs::path& dir) {
   std::error_code error;
   if (fs::exists(dir, error) && !fs::is_empty(dir, error)) {
@@ -54,6 +101,11 @@ absl::Status PrepareOutput(const fs::path& dir) {
 TaskOutcome RunTask(const PipelineTask& task, const Progress& progress) {
   TaskOutcome outcome;
   outcome.task = task;
+  if (!task.skip_reason.empty()) {
+    outcome.skipped = true;
+    outcome.result.headline = task.skip_reason;
+    return outcome;
+  }
   const auto start = std::chrono::steady_clock::now();
   outcome.status = PrepareOutput(task.output_dir);
   if (outcome.status.ok()) {
@@ -100,6 +152,8 @@ const std::vector<PipelineStep>& PipelineSteps() {
       {"ingest", IngestTasks},
       {"build-model", BuildModelTasks},
       {"fuse-mesh", FuseMeshTasks},
+      {"localize-recording", LocalizeRecordingTasks},
+      {"map-gaze", MapGazeTasks},
   };
   return steps;
 }

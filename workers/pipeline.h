@@ -1,9 +1,10 @@
 #pragma once
 // `a3d-worker run all`: every stage, in order, on a capture folder with the layout a3d-sim
 // writes (docs/formats.md, "Synthetic capture"): DIR/scan and DIR/recordings/<participant>.
-// Outputs go where a3d-eval looks for them (core/eval/dataset_layout.h ResultPaths) once
-// the stages that make them exist; ingest writes OUT/ingest/scan and
-// OUT/ingest/recordings/<participant>.
+// Outputs go where a3d-eval looks for them (core/eval/dataset_layout.h ResultPaths): ingest
+// writes OUT/ingest/scan and OUT/ingest/recordings/<participant>, build-model OUT/slam,
+// fuse-mesh OUT/mesh, localize-recording OUT/localization/<participant>, map-gaze
+// OUT/gaze/<participant>.
 
 #include <filesystem>
 #include <functional>
@@ -35,6 +36,10 @@ struct PipelineTask {
   std::filesystem::path input_dir;
   std::filesystem::path output_dir;  // created empty before the stage runs
   nlohmann::json parameters = nlohmann::json::object();
+  // Non-empty: the task cannot run because an earlier task it needs failed or did not run
+  // (e.g. no model for localize-recording); it is reported as skipped with this reason,
+  // which is not a failure of the run.
+  std::string skip_reason{};
 };
 
 // One entry per stage of `run all`, in run order. `tasks` is called when the step's turn
@@ -49,6 +54,7 @@ struct TaskOutcome {
   PipelineTask task;
   absl::Status status;
   StageResult result;  // when status is OK
+  bool skipped = false;  // status OK, result.headline = the task's skip_reason
   double seconds = 0;
 };
 

@@ -1,6 +1,7 @@
 // End to end: a3d-sim writes a tiny capture; `a3d-worker run all` ingests its scan and
-// recording into OUT/ingest/...; `a3d-worker run ingest` runs one stage with parameters;
-// bad usage and bad input exit 1 with the reason.
+// recording, builds the model, fuses the mesh, localizes the recording and maps its gaze
+// into where a3d-eval reads; `a3d-worker run ingest` runs one stage with parameters; bad
+// usage and bad input exit 1 with the reason, and what depends on a failed task is skipped.
 
 #include <string>
 
@@ -38,13 +39,24 @@ TEST(WorkerCli, RunAllRunOneAndRefusals) {
   EXPECT_THAT(all.out, ::testing::ContainsRegex("ingest +recordings/P01 +ok .*video frames decoded"));
   EXPECT_THAT(all.out, ::testing::ContainsRegex("build-model +scan +ok .*frames tracked"));
   EXPECT_THAT(all.out, ::testing::ContainsRegex("fuse-mesh +scan +ok .*frames fused"));
-  EXPECT_THAT(all.out, HasSubstr("run all: 4 tasks over 3 stages, 4 succeeded, 0 failed"));
+  EXPECT_THAT(all.out, ::testing::ContainsRegex("localize-recording +recordings/P01 +ok .*frames localized"));
+  EXPECT_THAT(all.out, ::testing::ContainsRegex("map-gaze +recordings/P01 +ok .*gaze samples hit the mesh"));
+  EXPECT_THAT(all.out, HasSubstr("run all: 6 tasks over 5 stages, 6 succeeded, 0 failed, 0 skipped"));
   // Where a3d-eval looks for the SLAM trajectory and the mesh, and the model beside them.
   EXPECT_TRUE(fs::exists(out / "slam" / "trajectory.txt"));
   EXPECT_TRUE(fs::exists(out / "slam" / "model" / "model.json"));
   EXPECT_TRUE(fs::exists(out / "mesh" / "mesh.ply"));
   EXPECT_TRUE(fs::exists(out / "mesh" / "mesh.glb"));
   EXPECT_EQ(ReadJson(out / "mesh" / "report.json")["poses"], (out / "slam" / "trajectory.txt").string());
+  // Where a3d-eval looks for the localized poses and the gaze, localized in OUT/slam/model
+  // and cast into OUT/mesh/mesh.ply.
+  EXPECT_TRUE(fs::exists(out / "localization" / "P01" / "camera_trajectory.txt"));
+  EXPECT_EQ(ReadJson(out / "localization" / "P01" / "report.json")["model"]["source"], (out / "slam" / "model").string());
+  for (const char* file : {"gaze_hits.csv", "fixations.csv", "saliency.ply", "saliency_values.csv"}) {
+    EXPECT_TRUE(fs::exists(out / "gaze" / "P01" / file)) << file;
+  }
+  EXPECT_EQ(ReadJson(out / "gaze" / "P01" / "report.json")["trajectory"]["source"],
+            (out / "localization" / "P01" / "camera_trajectory.txt").string());
   const json scan = ReadJson(out / "ingest/scan/summary.json");
   EXPECT_EQ(scan["kind"], "scan");
   EXPECT_EQ(scan["colour"]["files"]["present"], scan["colour"]["count"]);
@@ -86,7 +98,11 @@ TEST(WorkerCli, RunAllRunOneAndRefusals) {
                                                  testing::ShellQuote(dir / "broken-out")));
   EXPECT_EQ(broken.exit_code, 1);
   EXPECT_THAT(broken.out, ::testing::ContainsRegex("ingest +recordings/P01 +FAILED .*scene.mp4"));
-  EXPECT_THAT(broken.out, HasSubstr("3 succeeded, 1 failed"));  // ingest scan, build-model, fuse-mesh
+  // ingest scan, build-model and fuse-mesh succeed; the recording's later steps are skipped.
+  EXPECT_THAT(broken.out, HasSubstr("3 succeeded, 1 failed, 2 skipped"));
+  EXPECT_THAT(broken.out, ::testing::ContainsRegex(
+                              "localize-recording +recordings/P01 +skipped .*the ingest of recordings/P01 did not succeed"));
+  EXPECT_THAT(broken.out, ::testing::ContainsRegex("map-gaze +recordings/P01 +skipped .*no camera trajectory"));
   EXPECT_TRUE(fs::exists(dir / "broken-out/ingest/scan/summary.json"));
   EXPECT_FALSE(fs::exists(dir / "broken-out/ingest/recordings/P01"));
 
