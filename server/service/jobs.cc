@@ -18,7 +18,7 @@ namespace {
 // Stages the server knows how to queue; workers advertise which of them they run. Later
 // issues append here (and register the stage in workers/).
 const std::set<std::string>& KnownJobTypes() {
-  static const std::set<std::string> types = {"ingest", "build-model", "fuse-mesh"};
+  static const std::set<std::string> types = {"ingest", "build-model", "fuse-mesh", "localize-recording", "map-gaze"};
   return types;
 }
 
@@ -151,6 +151,12 @@ absl::Status ServiceImpl::FailDependents(int64_t job_id, const std::string& reas
   return absl::OkStatus();
 }
 
+absl::Status ServiceImpl::FailQueuedJob(const pb::Job& job, const std::string& error) {
+  A3D_RETURN_IF_ERROR(UpdateJobState(job.id().value(), pb::JOB_STATE_FAILED, error));
+  A3D_RETURN_IF_ERROR(OnJobFailedFinally(job, error));
+  return FailDependents(job.id().value(), error);
+}
+
 absl::Status ServiceImpl::ExpireLeases() {
   A3D_ASSIGN_OR_RETURN(Statement query,
                        db_->Prepare("SELECT id, worker_id, attempts, max_attempts, cancel_requested FROM jobs "
@@ -226,14 +232,12 @@ absl::StatusOr<pb::Job> ServiceImpl::SubmitJob(const Principal& principal, const
   if (request.type() == "build-model" && subject.subject_case() != pb::JobSubject::kScanId) {
     return absl::InvalidArgumentError("a build-model job works on a scan (set scanId)");
   }
-  if (request.type() == "fuse-mesh") {
-    if (subject.subject_case() != pb::JobSubject::kScanId) {
-      return absl::InvalidArgumentError("a fuse-mesh job works on a scan (set scanId)");
-    }
-    // Fused with the scan's newest model's poses when there is one; else the worker uses the
-    // scan's own trajectory (and fails clearly when it has none).
-    A3D_ASSIGN_OR_RETURN(std::optional<pb::BlobRef> trajectory, NewestModelFile(subject.scan_id().value(), "trajectory"));
-    if (trajectory) inputs["trajectory"] = *trajectory;
+  if (request.type() == "fuse-mesh" && subject.subject_case() != pb::JobSubject::kScanId) {
+    return absl::InvalidArgumentError("a fuse-mesh job works on a scan (set scanId)");
+  }
+  if ((request.type() == "localize-recording" || request.type() == "map-gaze") &&
+      subject.subject_case() != pb::JobSubject::kRecordingId) {
+    return absl::InvalidArgumentError(absl::StrCat("a ", request.type(), " job works on a recording (set recordingId)"));
   }
   A3D_RETURN_IF_ERROR(Authorize(principal, Action::kWriteAnalysis, study_id));
   std::vector<int64_t> deps;
@@ -250,6 +254,15 @@ absl::StatusOr<pb::Job> ServiceImpl::SubmitJob(const Principal& principal, const
     }
     deps.push_back(dep.value());
   }
+  // What other jobs made that this one takes (fuse-mesh: the newest model's poses, so it
+  // fuses with the SLAM poses), as far as it exists now; resolved again at lease time.
+  pb::Job draft;
+  draft.set_type(request.type());
+  draft.mutable_study_id()->set_value(study_id);
+  *draft.mutable_subject() = subject;
+  *draft.mutable_parameters() = request.parameters();
+  *draft.mutable_depends_on() = request.depends_on();
+  A3D_RETURN_IF_ERROR(ResolveJobInputs(draft, /*required=*/false, &inputs));
   const int max_attempts = request.max_attempts() > 0 ? request.max_attempts() : options_.default_max_attempts;
   const std::string parameters = request.has_parameters() ? ToJson(request.parameters()) : "{}";
   pb::Job job;
@@ -349,23 +362,45 @@ absl::StatusOr<pb::LeaseJobResponse> ServiceImpl::LeaseJob(const Principal& prin
   std::string placeholders;
   for (int i = 0; i < request.job_types_size(); ++i) absl::StrAppend(&placeholders, i ? ", ?" : "?");
   // Oldest queued job of a type the worker runs whose dependencies all succeeded.
-  A3D_ASSIGN_OR_RETURN(Statement query,
-                       db_->Prepare(absl::StrCat(
-                           "SELECT id FROM jobs j WHERE state = 1 AND cancel_requested = 0 AND type IN (", placeholders,
-                           ") AND NOT EXISTS (SELECT 1 FROM job_dependencies d JOIN jobs p ON p.id = d.depends_on "
-                           "WHERE d.job_id = j.id AND p.state != 3) ORDER BY id LIMIT 1")));
-  for (int i = 0; i < request.job_types_size(); ++i) query.Bind(i + 1, request.job_types(i));
-  A3D_ASSIGN_OR_RETURN(bool found, query.Step());
+  const std::string next_job_sql = absl::StrCat(
+      "SELECT id FROM jobs j WHERE state = 1 AND cancel_requested = 0 AND type IN (", placeholders,
+      ") AND NOT EXISTS (SELECT 1 FROM job_dependencies d JOIN jobs p ON p.id = d.depends_on "
+      "WHERE d.job_id = j.id AND p.state != 3) ORDER BY id LIMIT 1");
   pb::LeaseJobResponse response;
-  if (!found) return response;
-  const int64_t job_id = query.ColumnInt64(0);
+  int64_t job_id = 0;
+  std::map<std::string, pb::BlobRef> inputs;
+  // A job whose inputs from other jobs cannot be found fails here (it could never run) and
+  // the next one is tried; each round fails one job, so this ends.
+  while (job_id == 0) {
+    int64_t candidate_id = 0;
+    {  // finished before anything below writes
+      A3D_ASSIGN_OR_RETURN(Statement query, db_->Prepare(next_job_sql));
+      for (int i = 0; i < request.job_types_size(); ++i) query.Bind(i + 1, request.job_types(i));
+      A3D_ASSIGN_OR_RETURN(const bool found, query.Step());
+      if (!found) return response;
+      candidate_id = query.ColumnInt64(0);
+    }
+    A3D_ASSIGN_OR_RETURN(const pb::Job candidate, LoadJob(candidate_id));
+    inputs = std::map<std::string, pb::BlobRef>(candidate.inputs().begin(), candidate.inputs().end());
+    const absl::Status resolved = ResolveJobInputs(candidate, /*required=*/true, &inputs);
+    if (resolved.ok()) {
+      job_id = candidate.id().value();
+    } else if (absl::IsFailedPrecondition(resolved) || absl::IsInvalidArgument(resolved)) {
+      A3D_RETURN_IF_ERROR(db_->Transaction([&] { return FailQueuedJob(candidate, std::string(resolved.message())); }));
+      A3D_LOG_INFO("job {}: {}", candidate.id().value(), std::string(resolved.message()));
+      NotifyJobChange();
+    } else {
+      return resolved;
+    }
+  }
   const std::string token = RandomHex(16);
   const int64_t expires = Now() + std::chrono::duration_cast<std::chrono::nanoseconds>(lease).count();
   A3D_ASSIGN_OR_RETURN(Statement update,
                        db_->Prepare("UPDATE jobs SET state = 2, attempts = attempts + 1, worker_id = ?, lease_token = ?, "
                                     "lease_expires_unix_ns = ?, progress_fraction = 0, progress_message = 'leased', "
-                                    "updated_unix_ns = ?, version = version + 1 WHERE id = ? AND state = 1"));
-  update.Bind(1, request.worker_id()).Bind(2, token).Bind(3, expires).Bind(4, Now()).Bind(5, job_id);
+                                    "inputs_json = ?, updated_unix_ns = ?, version = version + 1 WHERE id = ? AND state = 1"));
+  update.Bind(1, request.worker_id()).Bind(2, token).Bind(3, expires).Bind(4, MapToJson(inputs, false)).Bind(5, Now())
+      .Bind(6, job_id);
   A3D_RETURN_IF_ERROR(update.Run());
   NotifyJobChange();
   response.set_leased(true);

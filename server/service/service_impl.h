@@ -144,6 +144,20 @@ class ServiceImpl final : public Service {
   // The file `file` of the newest model of the scan, or nullopt when it has none.
   absl::StatusOr<std::optional<pb::BlobRef>> NewestModelFile(int64_t scan_id, const std::string& file);
   absl::Status OnJobFailedFinally(const pb::Job& job, const std::string& error);
+  // Inputs from other jobs' results (job_inputs.cc): sets what it finds into `inputs`;
+  // with `required`, FailedPrecondition naming what is missing and how to make it.
+  absl::Status ResolveJobInputs(const pb::Job& job, bool required, std::map<std::string, pb::BlobRef>* inputs);
+  // Parameter scan_id of the job (0 when absent); InvalidArgument unless a scan of its study.
+  absl::StatusOr<int64_t> ScanIdParameter(const pb::Job& job);
+  absl::StatusOr<std::vector<pb::Model>> StudyModels(int64_t study_id);  // newest first
+  absl::StatusOr<std::vector<pb::Job>> SucceededJobs(int64_t study_id, const std::string& type);  // newest first
+  absl::StatusOr<std::vector<pb::Job>> SucceededDependencies(const pb::Job& job, const std::string& type);
+  absl::StatusOr<std::optional<pb::Model>> ModelForJob(const pb::Job& job);
+  absl::StatusOr<std::optional<pb::Job>> LocalizationForJob(const pb::Job& job);
+  absl::StatusOr<std::optional<pb::BlobRef>> MeshForJob(const pb::Job& job, const std::optional<pb::Job>& localization,
+                                                        int64_t* scan_id);
+  // Fails a queued job that can never run (mu_ held, in a transaction), and its dependents.
+  absl::Status FailQueuedJob(const pb::Job& job, const std::string& error);
   void NotifyJobChange();
   void ReaperLoop();
 

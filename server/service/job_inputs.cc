@@ -1,0 +1,229 @@
+// Inputs a job takes from what other jobs made (server/README.md, "Job inputs"): the model
+// a localize-recording job localizes in, the mesh and trajectory map-gaze casts gaze with,
+// the poses fuse-mesh fuses with. They are resolved when the job is submitted (so `a3d job
+// show` lists what is already known) and again when it is leased, when its dependencies
+// have succeeded: a client may submit build-model, fuse-mesh, localize-recording and
+// map-gaze at once, each --after the one before. Where an input comes from, first found
+// wins: a succeeded dependency that made it, the scan named by parameter scan_id, then the
+// newest of the study (or of the subject).
+#include <algorithm>
+#include <cmath>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "core/util/status.h"
+#include "server/service/service_impl.h"
+
+namespace a3d::server {
+
+namespace {
+
+bool SameSubject(const pb::JobSubject& a, const pb::JobSubject& b) {
+  if (a.subject_case() != b.subject_case()) return false;
+  switch (a.subject_case()) {
+    case pb::JobSubject::kScanId:
+      return a.scan_id().value() == b.scan_id().value();
+    case pb::JobSubject::kRecordingId:
+      return a.recording_id().value() == b.recording_id().value();
+    case pb::JobSubject::kStudyId:
+      return a.study_id().value() == b.study_id().value();
+    default:
+      return false;
+  }
+}
+
+std::optional<pb::BlobRef> FileOf(const google::protobuf::Map<std::string, pb::BlobRef>& files,
+                                  const std::string& name) {
+  const auto it = files.find(name);
+  if (it == files.end()) return std::nullopt;
+  return it->second;
+}
+
+}  // namespace
+
+absl::StatusOr<int64_t> ServiceImpl::ScanIdParameter(const pb::Job& job) {
+  const auto& fields = job.parameters().fields();
+  const auto it = fields.find("scan_id");
+  if (it == fields.end()) return int64_t{0};
+  const google::protobuf::Value& value = it->second;
+  int64_t scan_id = 0;
+  if (value.kind_case() == google::protobuf::Value::kNumberValue) {
+    const double number = value.number_value();  // a Struct carries every number as a double
+    if (number == std::floor(number) && number > 0 && number < 9e15) scan_id = static_cast<int64_t>(number);
+  } else if (value.kind_case() == google::protobuf::Value::kStringValue) {
+    if (!absl::SimpleAtoi(value.string_value(), &scan_id)) scan_id = 0;
+  }
+  if (scan_id <= 0) return absl::InvalidArgumentError("parameter 'scan_id' must be a scan id (a positive integer)");
+  absl::StatusOr<pb::Scan> scan = LoadScan(scan_id);
+  if (!scan.ok() || scan->study_id().value() != job.study_id().value()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("parameter 'scan_id': scan ", scan_id, " is not a scan of study ", job.study_id().value()));
+  }
+  return scan_id;
+}
+
+absl::StatusOr<std::vector<pb::Model>> ServiceImpl::StudyModels(int64_t study_id) {
+  A3D_ASSIGN_OR_RETURN(Statement query,
+                       db_->Prepare("SELECT id, model_json FROM models WHERE study_id = ? ORDER BY id DESC"));
+  query.Bind(1, study_id);
+  std::vector<pb::Model> models;
+  while (true) {
+    A3D_ASSIGN_OR_RETURN(const bool row, query.Step());
+    if (!row) break;
+    pb::Model model;
+    A3D_RETURN_IF_ERROR(FromJson(query.ColumnText(1), &model, "model"));
+    model.mutable_id()->set_value(query.ColumnInt64(0));
+    models.push_back(std::move(model));
+  }
+  return models;
+}
+
+absl::StatusOr<std::vector<pb::Job>> ServiceImpl::SucceededJobs(int64_t study_id, const std::string& type) {
+  A3D_ASSIGN_OR_RETURN(Statement query,
+                       db_->Prepare("SELECT id FROM jobs WHERE study_id = ? AND type = ? AND state = ? "
+                                    "ORDER BY updated_unix_ns DESC, id DESC"));
+  query.Bind(1, study_id).Bind(2, type).Bind(3, static_cast<int64_t>(pb::JOB_STATE_SUCCEEDED));
+  std::vector<int64_t> ids;
+  while (true) {
+    A3D_ASSIGN_OR_RETURN(const bool row, query.Step());
+    if (!row) break;
+    ids.push_back(query.ColumnInt64(0));
+  }
+  std::vector<pb::Job> jobs;
+  for (const int64_t id : ids) {
+    A3D_ASSIGN_OR_RETURN(pb::Job job, LoadJob(id));
+    jobs.push_back(std::move(job));
+  }
+  return jobs;
+}
+
+// The job's succeeded dependencies of `type`, newest first.
+absl::StatusOr<std::vector<pb::Job>> ServiceImpl::SucceededDependencies(const pb::Job& job, const std::string& type) {
+  std::vector<pb::Job> dependencies;
+  for (const pb::JobId& id : job.depends_on()) {
+    A3D_ASSIGN_OR_RETURN(pb::Job dependency, LoadJob(id.value()));
+    if (dependency.type() == type && dependency.state() == pb::JOB_STATE_SUCCEEDED)
+      dependencies.push_back(std::move(dependency));
+  }
+  std::sort(dependencies.begin(), dependencies.end(),
+            [](const pb::Job& a, const pb::Job& b) { return a.id().value() > b.id().value(); });
+  return dependencies;
+}
+
+// The model a localize-recording job localizes in: one a build-model dependency made, else
+// the newest of the scan `scan_id` names, else the newest of the study.
+absl::StatusOr<std::optional<pb::Model>> ServiceImpl::ModelForJob(const pb::Job& job) {
+  A3D_ASSIGN_OR_RETURN(const std::vector<pb::Model> models, StudyModels(job.study_id().value()));
+  A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> builds, SucceededDependencies(job, "build-model"));
+  for (const pb::Job& build : builds) {
+    for (const pb::Model& model : models) {
+      if (model.job_id().value() == build.id().value()) return model;
+    }
+  }
+  A3D_ASSIGN_OR_RETURN(const int64_t scan_id, ScanIdParameter(job));
+  for (const pb::Model& model : models) {
+    if (scan_id == 0 || model.scan_id().value() == scan_id) return model;
+  }
+  return std::optional<pb::Model>();
+}
+
+// The localized trajectory of the recording: a localize-recording dependency's, else the
+// newest succeeded one's. Also the job that made it, for the model it used.
+absl::StatusOr<std::optional<pb::Job>> ServiceImpl::LocalizationForJob(const pb::Job& job) {
+  A3D_ASSIGN_OR_RETURN(std::vector<pb::Job> candidates, SucceededDependencies(job, "localize-recording"));
+  A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> all, SucceededJobs(job.study_id().value(), "localize-recording"));
+  candidates.insert(candidates.end(), all.begin(), all.end());
+  for (const pb::Job& candidate : candidates) {
+    if (SameSubject(candidate.subject(), job.subject()) && candidate.outputs().count("trajectory")) return candidate;
+  }
+  return std::optional<pb::Job>();
+}
+
+// The mesh map-gaze casts into: a fuse-mesh dependency's; else of the scan named by
+// scan_id, else of the scan whose model `localization` localized in (preferring the mesh
+// fused with that model's poses, so mesh and trajectory share the model's frame), else the
+// newest of the study. `*scan_id` is the scan looked for (0: any).
+absl::StatusOr<std::optional<pb::BlobRef>> ServiceImpl::MeshForJob(const pb::Job& job,
+                                                                   const std::optional<pb::Job>& localization,
+                                                                   int64_t* scan_id) {
+  A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> fusions, SucceededDependencies(job, "fuse-mesh"));
+  for (const pb::Job& fusion : fusions) {
+    if (auto mesh = FileOf(fusion.outputs(), "mesh")) return mesh;
+  }
+  A3D_ASSIGN_OR_RETURN(*scan_id, ScanIdParameter(job));
+  std::optional<pb::BlobRef> model_trajectory;
+  if (localization && localization->inputs().count("model")) {
+    A3D_ASSIGN_OR_RETURN(const std::vector<pb::Model> models, StudyModels(job.study_id().value()));
+    for (const pb::Model& model : models) {
+      const std::optional<pb::BlobRef> folder = FileOf(model.files(), "model");
+      if (!folder || folder->sha256() != localization->inputs().at("model").sha256()) continue;
+      if (*scan_id == 0) *scan_id = model.scan_id().value();
+      if (model.scan_id().value() == *scan_id) model_trajectory = FileOf(model.files(), "trajectory");
+      break;
+    }
+  }
+  A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> all, SucceededJobs(job.study_id().value(), "fuse-mesh"));
+  std::optional<pb::BlobRef> newest;
+  for (const pb::Job& fusion : all) {
+    const std::optional<pb::BlobRef> mesh = FileOf(fusion.outputs(), "mesh");
+    if (!mesh || (*scan_id != 0 && fusion.subject().scan_id().value() != *scan_id)) continue;
+    const std::optional<pb::BlobRef> poses = FileOf(fusion.inputs(), "trajectory");
+    if (model_trajectory && poses && poses->sha256() == model_trajectory->sha256()) return mesh;
+    if (!newest) newest = mesh;
+  }
+  return newest;
+}
+
+absl::Status ServiceImpl::ResolveJobInputs(const pb::Job& job, bool required,
+                                           std::map<std::string, pb::BlobRef>* inputs) {
+  const int64_t study_id = job.study_id().value();
+  if (job.type() == "fuse-mesh") {
+    // Optional: without a model the worker fuses with the scan's own trajectory.
+    A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> builds, SucceededDependencies(job, "build-model"));
+    for (const pb::Job& build : builds) {
+      if (auto trajectory = FileOf(build.outputs(), "trajectory")) {
+        (*inputs)["trajectory"] = *trajectory;
+        return absl::OkStatus();
+      }
+    }
+    A3D_ASSIGN_OR_RETURN(std::optional<pb::BlobRef> trajectory,
+                         NewestModelFile(job.subject().scan_id().value(), "trajectory"));
+    if (trajectory) (*inputs)["trajectory"] = *trajectory;
+    return absl::OkStatus();
+  }
+  if (job.type() == "localize-recording") {
+    A3D_ASSIGN_OR_RETURN(const std::optional<pb::Model> model, ModelForJob(job));
+    const std::optional<pb::BlobRef> folder = model ? FileOf(model->files(), "model") : std::nullopt;
+    if (folder) {
+      (*inputs)["model"] = *folder;
+    } else if (required) {
+      A3D_ASSIGN_OR_RETURN(const int64_t scan_id, ScanIdParameter(job));
+      return absl::FailedPreconditionError(
+          scan_id != 0 ? absl::StrCat("no model of scan ", scan_id, ": run build-model on it first")
+                       : absl::StrCat("no model of study ", study_id, ": run build-model first"));
+    }
+    return absl::OkStatus();
+  }
+  if (job.type() == "map-gaze") {
+    A3D_ASSIGN_OR_RETURN(const std::optional<pb::Job> localization, LocalizationForJob(job));
+    if (localization) {
+      (*inputs)["trajectory"] = localization->outputs().at("trajectory");
+    } else if (required) {
+      return absl::FailedPreconditionError(absl::StrCat("no camera trajectory of recording ",
+                                                        job.subject().recording_id().value(),
+                                                        ": run localize-recording on it first"));
+    }
+    int64_t scan_id = 0;
+    A3D_ASSIGN_OR_RETURN(const std::optional<pb::BlobRef> mesh, MeshForJob(job, localization, &scan_id));
+    if (mesh) {
+      (*inputs)["mesh"] = *mesh;
+    } else if (required) {
+      return absl::FailedPreconditionError(
+          scan_id != 0 ? absl::StrCat("no mesh of scan ", scan_id, ": run fuse-mesh on it first")
+                       : absl::StrCat("no mesh of study ", study_id, ": run fuse-mesh first"));
+    }
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace a3d::server
