@@ -11,12 +11,17 @@
 //   - wrong token: 401 / UNAUTHENTICATED; analyst of another study: 403 / PERMISSION_DENIED;
 //   - oversized, truncated and checksum-mismatched uploads are refused, leaving nothing.
 // A second test uploads a scan with `a3d upload scan`, runs build-model on a worker after
-// its ingest job, and checks the registered model and its trajectory against the truth.
+// its ingest job, and checks the registered model and its trajectory against the truth;
+// then fuse-mesh, and on an uploaded recording of the same aisle localize-recording and
+// map-gaze, whose gaze points are checked against the true ones.
 #include <signal.h>
 
 // Eigen first: a header below (resolv.h via gRPC) defines a macro that breaks Eigen.
 #include "core/eval/evaluate.h"
+#include "core/eval/fixation_metrics.h"
+#include "core/eval/gaze_metrics.h"
 #include "core/eval/mesh_metrics.h"
+#include "core/eval/statistics.h"
 #include "core/eval/trajectory_metrics.h"
 #include "core/mesh/ply_io.h"
 #include "core/raycast/raycast_scene.h"
@@ -509,11 +514,14 @@ TEST(ServiceEndToEnd, CaptureIngestFailoverRestartAndAccess) {
 // The aisle walked there and back (the loop must close) at 15 Hz, half the sensor's rate, so
 // the turns at the aisle ends are slowed to keep the motion per frame of a 30 Hz scan: small
 // enough to build in well under a minute on the worker.
+// One participant walks the same aisle for 2 s with noise-free gaze (issue 7's measurement:
+// the gaze error is then the mapping's own).
 constexpr char kRevisitSimConfig[] = R"({
   "shop": {"room_length_m": 5.0, "shelf_length_m": 2.5},
   "scan": {"passes": 2, "speed_m_s": 0.4, "rate_hz": 15, "turn_rate_deg_s": 30},
   "hd": {"rate_hz": 1},
-  "etg": {"participants": 0}
+  "etg": {"participants": 1, "max_duration_s": 2.0, "gaze_noise_deg": 0, "gaze_bias_yaw_deg": 0,
+          "gaze_bias_pitch_deg": 0}
 })";
 
 TEST(ServiceEndToEnd, BuildModelOnAnUploadedScan) {
@@ -621,6 +629,75 @@ TEST(ServiceEndToEnd, BuildModelOnAnUploadedScan) {
          metrics->completeness, metrics->completeness_roi_faces.value_or(-1));
   EXPECT_LT(metrics->accuracy_m.median, 0.01);
   EXPECT_GT(metrics->completeness, 0.8);
+
+  // ------------------------------------------------------------------ 3D gaze of a recording
+  // A recording of the same aisle is uploaded; localize-recording (after its ingest and the
+  // model) and map-gaze (after the localization and the mesh) are submitted at once: the
+  // server gives each its model, mesh and trajectory when it is leased.
+  const auto upload_recording = testing::RunCommand(
+      absl::StrCat("A3D_SERVER=", cluster.grpc_address(), " A3D_TOKEN=", admin, " ", A3D_BINARY,
+                   " --json upload recording --study ", study.id().value(), " --participant P01 ",
+                   (capture / "recordings" / "P01").string()));
+  ASSERT_EQ(upload_recording.exit_code, 0) << upload_recording.out << upload_recording.err;
+  const nlohmann::json recording = nlohmann::json::parse(upload_recording.out);
+  const int64_t recording_id = std::stoll(recording["id"]["value"].get<std::string>());
+  const int64_t recording_ingest = std::stoll(recording["ingestJobId"]["value"].get<std::string>());
+  auto submit_for_recording = [&](const std::string& type, std::vector<int64_t> after) {
+    pb::SubmitJobRequest request;
+    request.set_type(type);
+    request.mutable_subject()->mutable_recording_id()->set_value(recording_id);
+    for (int64_t id : after) request.add_depends_on()->set_value(id);
+    pb::Job job;
+    EXPECT_TRUE(Call(admin, [&](auto* c) { return jobs->SubmitJob(c, request, &job); }).ok());
+    return job;
+  };
+  const pb::Job localize_job = submit_for_recording("localize-recording", {recording_ingest, model_job.id().value()});
+  const pb::Job map_job = submit_for_recording("map-gaze", {localize_job.id().value(), mesh_job.id().value()});
+  EXPECT_EQ(localize_job.inputs().at("model").sha256(), model.files().at("model").sha256());
+  EXPECT_FALSE(map_job.inputs().count("trajectory")) << "not localized yet: resolved at lease time";
+  const pb::Job mapped = WatchUntilFinal(*jobs, admin, map_job.id().value());
+  ASSERT_EQ(mapped.state(), pb::JOB_STATE_SUCCEEDED)
+      << mapped.last_error() << "\n" << testing::ReadTextFile(cluster.root() / "logs" / "worker.err");
+  pb::GetJobRequest get_localize;
+  *get_localize.mutable_id() = localize_job.id();
+  pb::Job localized;
+  ASSERT_TRUE(Call(admin, [&](auto* c) { return jobs->GetJob(c, get_localize, &localized); }).ok());
+  const auto& localization = localized.result_summary().fields();
+  printf("localization: %.0f frames, rate %.3f, %.1f frames/s\n", localization.at("frames").number_value(),
+         localization.at("localization_rate").number_value(), localization.at("frames_per_second").number_value());
+  EXPECT_GT(localization.at("localization_rate").number_value(), 0.9);
+  EXPECT_EQ(mapped.inputs().at("trajectory").sha256(), localized.outputs().at("trajectory").sha256());
+  EXPECT_EQ(mapped.inputs().at("mesh").sha256(), fused.outputs().at("mesh").sha256());
+  for (const char* output : {"gaze_hits", "fixations", "saliency", "saliency_values", "summary"}) {
+    EXPECT_TRUE(mapped.outputs().count(output)) << output;
+  }
+
+  // The gaze points, in the truth's frame through the SLAM trajectory's alignment (as
+  // a3d-eval does), against the true gaze points.
+  const fs::path gaze_dir = cluster.root() / "gaze";
+  ASSERT_TRUE(rpc::DownloadBlobToFile(*blobs, mapped.outputs().at("gaze_hits"), gaze_dir / "gaze_hits.csv", transfer).ok());
+  ASSERT_TRUE(rpc::DownloadBlobToFile(*blobs, mapped.outputs().at("fixations"), gaze_dir / "fixations.csv", transfer).ok());
+  absl::StatusOr<std::vector<GazeHit>> hits = ReadGazeHitsCsv(gaze_dir / "gaze_hits.csv");
+  ASSERT_TRUE(hits.ok()) << hits.status();
+  const fs::path truth_dir = capture / "groundtruth" / "recordings" / "P01";
+  absl::StatusOr<std::vector<GazeTruthSample>> gaze_truth = ReadGazeTruthCsv(truth_dir / "gaze_truth.csv");
+  ASSERT_TRUE(gaze_truth.ok()) << gaze_truth.status();
+  EXPECT_EQ(hits->size(), gaze_truth->size()) << "one row per gaze sample";
+  const GazeErrors gaze_errors = ComputeGazeErrors(*gaze_truth, *hits, errors->truth_from_estimate);
+  const SampleSummary euclidean = Summarize(gaze_errors.euclidean_error_m);
+  const SampleSummary angular = Summarize(gaze_errors.angular_error_deg);
+  printf("gaze: %zu of %lld true hits mapped, error median %.4f m (mean %.4f), %.3f deg\n",
+         gaze_errors.euclidean_error_m.size(), static_cast<long long>(gaze_errors.true_hits), euclidean.median,
+         euclidean.mean, angular.median);
+  EXPECT_GT(gaze_errors.euclidean_error_m.size(), 0.8 * gaze_errors.true_hits);
+  EXPECT_LT(euclidean.median, 0.03);
+  absl::StatusOr<std::vector<FixationInterval>> fixations = ReadFixationsCsv(gaze_dir / "fixations.csv");
+  ASSERT_TRUE(fixations.ok()) << fixations.status();
+  ASSERT_FALSE(fixations->empty());
+  const FixationScores fixation_scores = ScoreFixations(TrueFixations(*gaze_truth), *fixations);
+  printf("fixations: %lld detected, %lld of %lld true ones found\n", static_cast<long long>(fixation_scores.detected_fixations),
+         static_cast<long long>(fixation_scores.found), static_cast<long long>(fixation_scores.true_fixations));
+  EXPECT_GE(fixation_scores.found, fixation_scores.true_fixations / 2);
 }
 
 }  // namespace
