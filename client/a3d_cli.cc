@@ -361,7 +361,8 @@ class CommandLine {
                               submit_.study_id = study_id_;
                               return JobSubmit(ctx, submit_);
                             });
-    AddPositional(submit, "TYPE", submit_.type, "Stage to run, e.g. ingest");
+    AddPositional(submit, "TYPE", submit_.type,
+                  "Stage to run: ingest, build-model, fuse-mesh, localize-recording, map-gaze");
     submit->add_option("--scan", submit_.scan_id, "The scan the job is about")->check(Positive())->type_name("ID");
     submit->add_option("--recording", submit_.recording_id, "The recording the job is about")
         ->check(Positive())->type_name("ID");
