@@ -69,6 +69,16 @@ echo "== the scan's mesh: a3d job submit fuse-mesh (TSDF fusion with the model's
 MESH_JOB="$("$A3D" job submit fuse-mesh --scan "$SCAN_ID" --after "$MODEL_JOB" --json | json_field 'd["id"]["value"]')"
 "$A3D" job watch "$MESH_JOB"
 "$A3D" job show "$MESH_JOB"
+echo "== 3D gaze: a3d job submit localize-recording, then map-gaze, per recording (inputs resolved when leased)"
+MAP_JOBS=()
+for recording in $("$A3D" recording list --study "$STUDY" --json | json_field '" ".join(r["id"]["value"] for r in d.get("recordings", []))'); do
+  LOCALIZE_JOB="$("$A3D" job submit localize-recording --recording "$recording" --after "$MODEL_JOB" --json | json_field 'd["id"]["value"]')"
+  MAP_JOBS+=("$("$A3D" job submit map-gaze --recording "$recording" --after "$LOCALIZE_JOB" --after "$MESH_JOB" --json | json_field 'd["id"]["value"]')")
+done
+for job in "${MAP_JOBS[@]}"; do
+  "$A3D" job watch "$job"
+  "$A3D" job show "$job"
+done
 echo "== what came out"
 "$A3D" scan list --study "$STUDY"
 "$A3D" recording list --study "$STUDY"
@@ -81,8 +91,9 @@ if command -v curl >/dev/null; then
 fi
 echo "== the same stages locally: a3d-worker run all"
 "$BUILD_DIR/workers/a3d-worker" run all --data "$CAPTURE" --out "$OUT/local"
-echo "== a3d-eval on what run all made (the SLAM trajectory and the mesh against the truth)"
+echo "== a3d-eval on what run all made (SLAM trajectory, mesh, localization, gaze, fixations against the truth)"
 "$BUILD_DIR/client/a3d-eval" --data "$CAPTURE" --results "$OUT/local" > "$OUT/local-eval.json"
 python3 -c "import json,sys; s=json.load(open(sys.argv[1]))['slam']; print(f\"   slam.ate_rmse_m {s['ate_rmse_m']:.4f} over {s['associated_poses']} poses (report: {sys.argv[1]})\")" "$OUT/local-eval.json"
 python3 -c "import json,sys; m=json.load(open(sys.argv[1])).get('mesh', {}); print('   mesh.accuracy_m', m.get('accuracy_m'), 'mesh.completeness', m.get('completeness'))" "$OUT/local-eval.json"
+python3 -c "import json,sys; r=json.load(open(sys.argv[1])); l=r.get('localization', {}); g=r.get('gaze', {}); f=r.get('fixations', {}); print('   localization.rate', l.get('rate'), 'gaze.angular_error_deg_mean', g.get('angular_error_deg_mean'), 'gaze.euclidean_error_m_mean', g.get('euclidean_error_m_mean'), 'fixations.found_share', f.get('found_share'), 'fixations.onset_error_ms_mean', f.get('onset_error_ms_mean'))" "$OUT/local-eval.json"
 echo "service demo: done; server data in $OUT/server, logs in $OUT/*.log"
