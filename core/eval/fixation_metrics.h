@@ -1,9 +1,10 @@
 #pragma once
 // Detected fixations against the true eye-movement events (docs/evaluation.md,
 // "Fixations"): a true fixation is a maximal run of consecutive gaze_truth.csv samples
-// with event "fixation", from its first sample's time to its last's. It is found when a
-// detected fixation overlaps it in time by at least half its duration; the onset error is
-// |detected start - true start| of the detection overlapping it most.
+// with event "fixation", from its first sample's time to its last's. Each detection is
+// credited to the true fixation it overlaps most (one to one: a detection merging two true
+// fixations finds one); a true fixation is found when its best credited detection covers
+// at least half its duration; the onset error is |detected start - true start| of it.
 
 #include <cstdint>
 #include <vector>

@@ -59,10 +59,10 @@ TEST(ScoreFixationsTest, TheOnsetComesFromTheDetectionOverlappingMost) {
   const FixationScores split = ScoreFixations(truth, {{0, 60 * kMs}, {90 * kMs, 300 * kMs}});
   EXPECT_EQ(split.found, 1);
   EXPECT_THAT(split.onset_error_ms, ElementsAre(DoubleEq(90)));
-  // One long detection spanning two true fixations finds both.
-  const FixationScores merged = ScoreFixations({{0, 100 * kMs}, {150 * kMs, 250 * kMs}}, {{0, 250 * kMs}});
-  EXPECT_EQ(merged.found, 2);
-  EXPECT_THAT(merged.onset_error_ms, ElementsAre(DoubleEq(0), DoubleEq(150)));
+  // One long detection spanning two true fixations finds only one: the one it overlaps most.
+  const FixationScores merged = ScoreFixations({{0, 80 * kMs}, {150 * kMs, 250 * kMs}}, {{0, 250 * kMs}});
+  EXPECT_EQ(merged.found, 1);
+  EXPECT_THAT(merged.onset_error_ms, ElementsAre(DoubleEq(150)));
 }
 
 TEST(ScoreFixationsTest, NothingDetectedOrNothingTrue) {

@@ -70,6 +70,12 @@ struct Localizer::State {
   int64_t last_good_timestamp_ns = 0;
   Rigid3d last_good_world_from_camera;
 
+  // Whether the jump gate has a recent pose to bound a search's pose with.
+  bool SearchIsBounded(int64_t timestamp_ns) const {
+    return have_last_good &&
+           1e-9 * static_cast<double>(timestamp_ns - last_good_timestamp_ns) <= options.jump_gate_horizon_s;
+  }
+
   // Whether a full search's pose is within reach of the last localized one (see
   // LocalizerOptions::max_jump_m).
   bool WithinReach(const Rigid3d& world_from_camera, int64_t timestamp_ns) const {
@@ -412,6 +418,11 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
     result = *searched;
     if (result && !s.WithinReach(result->world_from_camera, timestamp_ns)) {
       result.reset();  // a look-alike place: reported lost rather than placed there
+    }
+    if (result && !s.SearchIsBounded(timestamp_ns) &&
+        (result->inliers < s.options.unbounded_min_inliers ||
+         result->inliers < s.options.unbounded_min_inlier_share * result->matches)) {
+      result.reset();  // nothing bounds where it may be: too weak to believe
     }
     if (result) {
       if (tracked && !s.verified) result->flow_world_from_camera = tracked->world_from_camera;

@@ -50,6 +50,11 @@ struct LocalizerOptions {
   // a frame of another place matched look-alike packages with 26-47 inliers at a 10-20 %
   // share, true places 57-259 at 31-55 % (the sim's small recording against paper's model).
   double min_inlier_share = 0.25;
+  // Without a recent pose to bound it (the start, or a loss longer than jump_gate_horizon_s)
+  // a search must be surer: on the sim's paper shop one found a look-alike aisle 6.5 m off
+  // with 60 inliers at a 25 % share after a 2 s loss, and the flow then held on to it.
+  int unbounded_min_inliers = 60;
+  double unbounded_min_inlier_share = 0.35;
   double ransac_threshold_px = 4;   // at the image centre (normalized threshold x focal)
   int ransac_iterations = 300;
   bool tracking = true;             // false: a full search on every frame (the paper's method)
