@@ -237,7 +237,7 @@ TEST(Ingest, CancelStopsTheStage) {
 }
 
 TEST(Stages, RegistryAndUnknownStage) {
-  EXPECT_THAT(StageNames(), ElementsAre("ingest", "build-model", "fuse-mesh"));
+  EXPECT_THAT(StageNames(), ElementsAre("ingest", "build-model", "fuse-mesh", "localize-recording", "map-gaze"));
   testing::TempDir dir;
   fs::create_directories(dir / "in");
   StageContext context;
