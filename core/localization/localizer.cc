@@ -281,7 +281,7 @@ struct Localizer::State {
       tracked_pixels.push_back(candidate_pixels[i]);
     }
     return FrameLocalization{0, FrameStatus::kTracked, refined->world_from_camera, refined->num_inliers,
-                             static_cast<int>(c.landmarks.size())};
+                             static_cast<int>(c.landmarks.size()), std::nullopt};
   }
 
   // SIFT on the frame, shrunk by options.search_downscale; keypoints in full-frame pixels.
@@ -340,7 +340,8 @@ struct Localizer::State {
     }
     KeepSearchInliers(c, refined->inlier);
     return std::optional<FrameLocalization>(FrameLocalization{0, FrameStatus::kRelocalized, refined->world_from_camera,
-                                                              refined->num_inliers, static_cast<int>(c.landmarks.size())});
+                                                              refined->num_inliers, static_cast<int>(c.landmarks.size()),
+                                                              std::nullopt});
   }
 };
 
