@@ -3,7 +3,11 @@
 #include <cmath>
 #include <string>
 
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
+#include "absl/strings/strip.h"
+#include "absl/strings/ascii.h"
 #include "core/scan/scan_text.h"
 #include "core/util/file_io.h"
 #include "core/util/status.h"
@@ -62,6 +66,30 @@ absl::Status WriteSaliencyValues(const std::vector<double>& values, const std::f
     if (values[v] != 0) absl::StrAppend(&text, v, ",", Number(values[v]), "\n");
   }
   return WriteFileAtomically(path, text);
+}
+
+absl::StatusOr<std::vector<double>> ReadSaliencyValues(const std::filesystem::path& path, size_t vertex_count) {
+  A3D_ASSIGN_OR_RETURN(const std::string text, ReadFileToString(path));
+  std::vector<double> values(vertex_count, 0.0);
+  const std::vector<std::string> lines = absl::StrSplit(text, '\n', absl::SkipEmpty());
+  if (lines.empty() || absl::StripAsciiWhitespace(lines[0]) != "vertex,value") {
+    return absl::DataLossError(absl::StrCat(path.string(), ":1: expected the header 'vertex,value'"));
+  }
+  for (size_t i = 1; i < lines.size(); ++i) {
+    const std::vector<std::string> fields = absl::StrSplit(absl::StripAsciiWhitespace(lines[i]), ',');
+    int64_t vertex = -1;
+    double value = 0;
+    if (fields.size() != 2 || !absl::SimpleAtoi(fields[0], &vertex) || !absl::SimpleAtod(fields[1], &value) ||
+        !std::isfinite(value)) {
+      return absl::DataLossError(absl::StrCat(path.string(), ":", i + 1, ": expected 'vertex,value', found '", lines[i], "'"));
+    }
+    if (vertex < 0 || static_cast<size_t>(vertex) >= vertex_count) {
+      return absl::DataLossError(absl::StrCat(path.string(), ":", i + 1, ": vertex ", vertex, " is not a vertex of the mesh (",
+                                              vertex_count, " vertices)"));
+    }
+    values[static_cast<size_t>(vertex)] = value;
+  }
+  return values;
 }
 
 }  // namespace a3d::workers

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "absl/status/status.h"
+#include "absl/status/statusor.h"
 #include "core/capture/recording.h"
 #include "core/gaze/gaze_mapping.h"
 
@@ -34,5 +35,9 @@ absl::Status WriteGazeHitsTable(const std::vector<GazeSample>& samples, const st
 absl::Status WriteFixationsTable(const std::vector<FixationRow>& fixations, const std::filesystem::path& path);
 // `vertex,value` for the vertices whose value is not 0.
 absl::Status WriteSaliencyValues(const std::vector<double>& values, const std::filesystem::path& path);
+// The values WriteSaliencyValues wrote, one per vertex of a mesh of `vertex_count` vertices
+// (absent vertices 0). DataLoss naming the file and line for a bad row or a vertex out of
+// range; NotFound when the file does not exist.
+absl::StatusOr<std::vector<double>> ReadSaliencyValues(const std::filesystem::path& path, size_t vertex_count);
 
 }  // namespace a3d::workers

@@ -88,6 +88,20 @@ std::vector<PipelineTask> MapGazeTasks(const CaptureFolder& capture, const fs::p
   return tasks;
 }
 
+// The study's saliency, every recording's map from OUT/gaze/<participant>/ added up on
+// OUT/mesh/mesh.ply, into OUT/saliency.
+std::vector<PipelineTask> StudySaliencyTasks(const CaptureFolder& capture, const fs::path& out_dir) {
+  if (capture.recordings.empty()) return {};
+  PipelineTask task{"study-saliency", "study", "study", out_dir / "gaze", out_dir / "saliency"};
+  task.parameters["mesh"] = fs::absolute(out_dir / "mesh" / "mesh.ply").string();
+  bool any_map = false;
+  for (const auto& [participant, dir] : capture.recordings) {
+    any_map = any_map || Exists(out_dir / "gaze" / participant / "saliency_values.csv");
+  }
+  if (!any_map) task.skip_reason = "no saliency map: map-gaze did not succeed on any recording";
+  return {task};
+}
+
 absl::Status PrepareOutput(const fs::path& dir) {
   std::error_code error;
   if (fs::exists(dir, error) && !fs::is_empty(dir, error)) {
@@ -154,6 +168,7 @@ const std::vector<PipelineStep>& PipelineSteps() {
       {"fuse-mesh", FuseMeshTasks},
       {"localize-recording", LocalizeRecordingTasks},
       {"map-gaze", MapGazeTasks},
+      {"study-saliency", StudySaliencyTasks},
   };
   return steps;
 }

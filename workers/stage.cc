@@ -11,6 +11,7 @@
 #include "workers/ingest_stage.h"
 #include "workers/localize_recording_stage.h"
 #include "workers/map_gaze_stage.h"
+#include "workers/study_saliency_stage.h"
 
 namespace a3d::workers {
 namespace fs = std::filesystem;
@@ -28,6 +29,8 @@ const std::vector<StageInfo>& Stages() {
        RunLocalizeRecording},
       {"map-gaze", "gaze of a recording cast into the mesh: 3D gaze hits, fixations (I-VT / I-DT), saliency heat map",
        RunMapGaze},
+      {"study-saliency", "the saliency maps of a study's recordings (map-gaze's) added up on the mesh: PLY heat map",
+       RunStudySaliency},
   };
   return stages;
 }

@@ -41,7 +41,7 @@ TEST(WorkerCli, RunAllRunOneAndRefusals) {
   EXPECT_THAT(all.out, ::testing::ContainsRegex("fuse-mesh +scan +ok .*frames fused"));
   EXPECT_THAT(all.out, ::testing::ContainsRegex("localize-recording +recordings/P01 +ok .*frames localized"));
   EXPECT_THAT(all.out, ::testing::ContainsRegex("map-gaze +recordings/P01 +ok .*gaze samples hit the mesh"));
-  EXPECT_THAT(all.out, HasSubstr("run all: 6 tasks over 5 stages, 6 succeeded, 0 failed, 0 skipped"));
+  EXPECT_THAT(all.out, HasSubstr("run all: 7 tasks over 6 stages, 7 succeeded, 0 failed, 0 skipped"));
   // Where a3d-eval looks for the SLAM trajectory and the mesh, and the model beside them.
   EXPECT_TRUE(fs::exists(out / "slam" / "trajectory.txt"));
   EXPECT_TRUE(fs::exists(out / "slam" / "model" / "model.json"));
@@ -99,10 +99,11 @@ TEST(WorkerCli, RunAllRunOneAndRefusals) {
   EXPECT_EQ(broken.exit_code, 1);
   EXPECT_THAT(broken.out, ::testing::ContainsRegex("ingest +recordings/P01 +FAILED .*scene.mp4"));
   // ingest scan, build-model and fuse-mesh succeed; the recording's later steps are skipped.
-  EXPECT_THAT(broken.out, HasSubstr("3 succeeded, 1 failed, 2 skipped"));
+  EXPECT_THAT(broken.out, HasSubstr("3 succeeded, 1 failed, 3 skipped"));
   EXPECT_THAT(broken.out, ::testing::ContainsRegex(
                               "localize-recording +recordings/P01 +skipped .*the ingest of recordings/P01 did not succeed"));
   EXPECT_THAT(broken.out, ::testing::ContainsRegex("map-gaze +recordings/P01 +skipped .*no camera trajectory"));
+  EXPECT_THAT(broken.out, ::testing::ContainsRegex("study-saliency +study +skipped .*no saliency map"));
   EXPECT_TRUE(fs::exists(dir / "broken-out/ingest/scan/summary.json"));
   EXPECT_FALSE(fs::exists(dir / "broken-out/ingest/recordings/P01"));
 
