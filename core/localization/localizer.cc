@@ -209,15 +209,10 @@ struct Localizer::State {
   // search's pose is accepted (Localize's jump gate may still refuse it).
   std::vector<FollowedLandmark> searched_landmarks;
 
-  std::vector<cv::Point2f> searched_pixels;
-
   void KeepSearchInliers(const Correspondences& c, const std::vector<bool>& inlier) {
     searched_landmarks.clear();
-    searched_pixels.clear();
     for (size_t i = 0; i < c.landmarks.size(); ++i) {
-      if (!inlier[i]) continue;
-      searched_landmarks.push_back({c.landmarks[i], c.pixels[i]});
-      searched_pixels.push_back(c.pixels[i]);
+      if (inlier[i]) searched_landmarks.push_back({c.landmarks[i], c.pixels[i]});
     }
   }
 
@@ -232,9 +227,8 @@ struct Localizer::State {
   // Follows the landmarks from the previous localized frame instead of the anchor.
   std::optional<FrameLocalization> TrackFromPrevious(const std::vector<cv::Mat>& pyramid, const Rigid3d& predicted) {
     if (followed.empty() || previous_pyramid.empty() || tracked_pixels.size() != followed.size()) return std::nullopt;
-    const std::vector<cv::Mat> source = previous_pyramid;  // TrackFrom replaces tracked_pixels
-    const std::vector<cv::Point2f> source_pixels = tracked_pixels;
-    return TrackFrom(source, source_pixels, pyramid, predicted);
+    const std::vector<cv::Point2f> source_pixels = tracked_pixels;  // TrackFrom replaces tracked_pixels
+    return TrackFrom(previous_pyramid, source_pixels, pyramid, predicted);
   }
 
   // Flow of the followed landmarks from `source_pixels` in `source` into `pyramid`, starting
@@ -429,7 +423,8 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
       if (tracked && !s.verified) result->flow_world_from_camera = tracked->world_from_camera;
       s.verified = true;
       s.followed = std::move(s.searched_landmarks);
-      s.tracked_pixels = std::move(s.searched_pixels);
+      s.tracked_pixels.clear();  // the search frame is the anchor: its pixels are the anchor pixels
+      for (const FollowedLandmark& f : s.followed) s.tracked_pixels.push_back(f.anchor_pixel);
       s.anchor_pyramid = pyramid;
       s.frames_since_anchor = 0;
     } else if (tracked) {
