@@ -234,6 +234,23 @@ int64_t Walk(const Eigen::Vector2d& from, const Eigen::Vector2d& to, const Eigen
   return t;
 }
 
+// The waypoints of a person's walk from `from` to `to` (both on aisle centre lines): straight
+// along one aisle; from one aisle to another, along the first to the end that makes the walk
+// shorter, across, and along the second. A straight line between two aisles ran through the
+// shelves between them, and the glasses' video showed the inside of the packages.
+std::vector<Eigen::Vector2d> WalkwayRoute(const SimScene& scene, const Eigen::Vector2d& from, const Eigen::Vector2d& to) {
+  if (std::abs(from.y() - to.y()) < 1e-3) return {to};
+  const auto& aisle = scene.aisle_paths.front();
+  const double x_lo = std::min(aisle.front().x(), aisle.back().x()), x_hi = std::max(aisle.front().x(), aisle.back().x());
+  const auto length_via = [&](double x_end) { return std::abs(from.x() - x_end) + std::abs(to.x() - x_end); };
+  const double x_end = length_via(x_lo) <= length_via(x_hi) ? x_lo : x_hi;
+  std::vector<Eigen::Vector2d> route;
+  if (std::abs(from.x() - x_end) > 1e-3) route.emplace_back(x_end, from.y());
+  route.emplace_back(x_end, to.y());
+  if (std::abs(to.x() - x_end) > 1e-3) route.push_back(to);
+  return route;
+}
+
 }  // namespace
 
 absl::StatusOr<ParticipantPlan> MakeParticipantPlan(const SimScene& scene, const ParticipantOptions& options) {
@@ -262,6 +279,17 @@ absl::StatusOr<ParticipantPlan> MakeParticipantPlan(const SimScene& scene, const
     // On the way: glance at packages near the path (distractors), then the target.
     for (const SimRoi* other : NearbyRois(scene, *roi, options.distractors_per_target, rng)) {
       plan.targets.push_back({RoiCentre(*other) + Eigen::Vector3d(jitter(rng), 0, jitter(rng)), t, -1});
+    }
+    // Around the shelves, looking ahead where the walk goes, then to the product on the last leg.
+    const std::vector<Eigen::Vector2d> route = WalkwayRoute(scene, position, stand);
+    for (size_t leg = 0; leg + 1 < route.size(); ++leg) {
+      const Eigen::Vector2d heading = (route[leg] - position).normalized();
+      const Eigen::Vector3d ahead(route[leg].x() + 2.0 * heading.x(), route[leg].y() + 2.0 * heading.y(),
+                                  options.eye_height_m - 0.3);
+      t = Walk(position, route[leg], looking_at, ahead, options.walk_speed_m_s, options.head_turn_deg_s,
+               options.eye_height_m, t, &samples);
+      position = route[leg];
+      looking_at = ahead;
     }
     const int64_t walk_start = t;
     t = Walk(position, stand, looking_at, centre, options.walk_speed_m_s, options.head_turn_deg_s, options.eye_height_m, t,

@@ -1,5 +1,7 @@
 #include "core/sim/trajectories.h"
 
+#include <algorithm>
+
 #include <Eigen/Geometry>
 
 #include "core/geometry/rigid3.h"
@@ -76,6 +78,38 @@ TEST(MakeParticipantPlan, TurnsTheHeadNoFasterThanAPerson) {
     // The smoothstep peaks at 1.5x the mean; walking while looking at a fixed point adds a little.
     EXPECT_LT(max_turn_deg_s, 2 * options.head_turn_deg_s) << "seed " << seed;
   }
+}
+
+// A participant changing aisles once walked a straight line to the next product, through
+// the shelves between the aisles, and the video showed the inside of the packages for
+// seconds. Every head position must lie on an aisle's walkway line or on the cross
+// walkways beyond the shelf ends.
+TEST(MakeParticipantPlan, WalksAroundTheShelvesNotThroughThem) {
+  const absl::StatusOr<SimConfig> config = PresetConfig("paper", 1);
+  ASSERT_TRUE(config.ok()) << config.status();
+  const absl::StatusOr<SimScene> scene = BuildShopScene(config->shop);
+  ASSERT_TRUE(scene.ok()) << scene.status();
+  ASSERT_GE(scene->aisle_paths.size(), 2u);
+  const double x_lo = scene->aisle_paths.front().front().x(), x_hi = scene->aisle_paths.front().back().x();
+  int aisle_changes = 0;
+  for (uint32_t seed = 1000; seed < 1005; ++seed) {
+    ParticipantOptions options = config->etg.participant;
+    options.seed = seed;
+    const absl::StatusOr<ParticipantPlan> plan = MakeParticipantPlan(*scene, options);
+    ASSERT_TRUE(plan.ok()) << plan.status();
+    double previous_y = plan->head.samples().front().world_from_camera.translation.y();
+    for (const TimedPose& sample : plan->head.samples()) {
+      const Eigen::Vector3d& eye = sample.world_from_camera.translation;
+      const bool on_an_aisle = std::any_of(scene->aisle_paths.begin(), scene->aisle_paths.end(),
+                                           [&](const auto& aisle) { return std::abs(eye.y() - aisle.front().y()) < 1e-3; });
+      const bool beyond_the_shelves = eye.x() <= x_lo + 1e-3 || eye.x() >= x_hi - 1e-3;
+      ASSERT_TRUE(on_an_aisle || beyond_the_shelves)
+          << "seed " << seed << ": the head is at (" << eye.x() << ", " << eye.y() << "), between two aisles at t "
+          << sample.timestamp_ns << " ns";
+      if (std::abs(eye.y() - previous_y) > 1.0) ++aisle_changes, previous_y = eye.y();
+    }
+  }
+  EXPECT_GT(aisle_changes, 0) << "no participant changed aisles: the test would not see a crossing";
 }
 
 }  // namespace
