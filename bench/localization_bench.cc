@@ -66,7 +66,13 @@ int main(int argc, char** argv) {
   app.add_option("--max-search-turn-deg-s", options.max_search_turn_deg_s, "A due search waits while the camera turns faster");
   app.add_option("--search-width-px", options.search_width_px, "A full search shrinks the frame to about this width");
   app.add_option("--tracking-min-inlier-share", options.tracking_min_inlier_share, "Tracked pose refused below this inlier share");
-  app.add_option("--frames-out", frames_out, "Write one CSV row per frame: timestamp_ns,status,inliers,matches,ms");
+  bool no_bridge = false;
+  app.add_flag("--no-bridge", no_bridge, "No bridge on triangulated corners through places the scan did not see");
+  app.add_option("--bridge-max-s", options.bridge_max_s, "Longest bridge since the model's landmarks last localized");
+  app.add_option("--bridge-min-parallax-deg", options.mapless.min_parallax_deg, "A corner is triangulated from rays this far apart");
+  app.add_option("--bridge-max-reprojection-px", options.mapless.max_reprojection_px, "A corner the pose misses by more is dropped");
+  app.add_option("--bridge-max-flow-error", options.mapless.max_flow_error, "A corner's flow with a larger patch difference is dropped");
+  app.add_option("--frames-out", frames_out, "Write one CSV row per frame: timestamp_ns,status,inliers,matches,ms,bridged");
   CLI11_PARSE(app, argc, argv);
 
   absl::StatusOr<a3d::slam::Model> model = a3d::slam::ReadModel(model_dir);
@@ -76,6 +82,7 @@ int main(int argc, char** argv) {
   if (!recording->scene_camera) return Fail("the recording has no scene camera calibration");
   if (recording->scene_video.video_path.empty()) return Fail("the recording has no scene video");
   options.tracking = !no_tracking;
+  options.bridge_uncharted = !no_bridge;
   sequence_options.fill_backwards = !no_backward_fill;
   sequence_options.correct_drift = !no_drift_correction;
   absl::StatusOr<std::unique_ptr<a3d::localization::SequenceLocalizer>> localizer =
@@ -105,14 +112,16 @@ int main(int argc, char** argv) {
   }
   std::vector<a3d::TimedPose> poses;
   int counts[3] = {0, 0, 0};
-  std::string frames_csv = "timestamp_ns,status,inliers,matches,ms\n";
+  std::string frames_csv = "timestamp_ns,status,inliers,matches,ms,bridged\n";
+  int bridged = 0;
   const std::vector<a3d::localization::FrameLocalization>& results = (*localizer)->results();
   for (size_t i = 0; i < results.size(); ++i) {
     const a3d::localization::FrameLocalization& result = results[i];
     ++counts[static_cast<int>(result.status)];
     frames_csv += std::to_string(result.timestamp_ns) + "," + std::string(a3d::localization::FrameStatusName(result.status)) +
                   "," + std::to_string(result.inliers) + "," + std::to_string(result.matches) + "," +
-                  std::to_string(frame_ms[i]) + "\n";
+                  std::to_string(frame_ms[i]) + "," + (result.bridged ? "1" : "0") + "\n";
+    if (result.bridged) ++bridged;
     if (result.status != a3d::localization::FrameStatus::kLost) poses.push_back({result.timestamp_ns, result.world_from_camera});
   }
   if (!trajectory_out.empty()) {
@@ -132,6 +141,7 @@ int main(int argc, char** argv) {
       {"tracked", counts[0]},
       {"relocalized", counts[1]},
       {"lost", counts[2]},
+      {"bridged", bridged},
       {"backward_filled", (*localizer)->backward_filled()},
       {"drift_corrected", (*localizer)->drift_corrected()},
       {"localization_rate", frames > 0 ? static_cast<double>(counts[0] + counts[1]) / frames : 0.0},

@@ -170,14 +170,57 @@ struct Localizer::State {
   }
 
   void Add(int landmark, const Eigen::Vector2d& pixel, Correspondences* out) const {
+    AddPoint(landmark, pixel, model->landmarks[landmark].position_world, out);
+  }
+
+  // `id`: the landmark, or for a triangulated corner its track (the correspondence's label).
+  void AddPoint(int id, const Eigen::Vector2d& pixel, const Eigen::Vector3d& point_world, Correspondences* out) const {
     const std::optional<Eigen::Vector2d> normalized = Normalize(pixel);
     if (!normalized) return;
     slam::PointObservation observation;
     observation.normalized = *normalized;
-    out->landmarks.push_back(landmark);
+    out->landmarks.push_back(id);
     out->pixels.emplace_back(static_cast<float>(pixel.x()), static_cast<float>(pixel.y()));
-    out->points_world.push_back(model->landmarks[landmark].position_world);
+    out->points_world.push_back(point_world);
     out->observations.push_back(observation);
+  }
+
+  // The bridge (LocalizerOptions::bridge_uncharted): the pose refined on the triangulated
+  // corners; the tracks it does not explain go to `outlier_tracks`. The model's landmarks of
+  // this view, if any, are projected in afresh (Localize re-anchors on the frame).
+  std::optional<FrameLocalization> TrackMapless(const Rigid3d& predicted, std::vector<int>* outlier_tracks) {
+    Correspondences c;
+    for (const MaplessPoint& point : mapless->Triangulated()) AddPoint(point.track, point.pixel, point.point_world, &c);
+    if (static_cast<int>(c.landmarks.size()) < options.bridge_min_inliers) return std::nullopt;
+    // RANSAC, not refinement from the prediction: the bridge starts where the flow on the
+    // model's landmarks failed, mostly in a turn the constant-velocity prediction misses.
+    const std::optional<slam::PnpEstimate> estimate =
+        slam::PnpRansac(c.points_world, c.observations, camera.fx, options.bridge_ransac_threshold_px,
+                        options.bridge_min_inliers, options.ransac_iterations);
+    const std::optional<slam::PoseRefinementResult> refined =
+        estimate ? Refine(c, estimate->world_from_camera, estimate->inlier, options.bridge_min_inliers,
+                          options.bridge_ransac_threshold_px)
+                 : std::nullopt;
+    if (!refined || refined->num_inliers < options.bridge_min_inlier_share * static_cast<double>(c.landmarks.size())) {
+      return std::nullopt;
+    }
+    for (size_t i = 0; i < c.landmarks.size(); ++i) {
+      if (!refined->inlier[i]) outlier_tracks->push_back(c.landmarks[i]);
+    }
+    followed.clear();
+    tracked_pixels.clear();
+    verified = false;
+    FrameLocalization bridged{0, FrameStatus::kTracked, refined->world_from_camera, refined->num_inliers,
+                              static_cast<int>(c.landmarks.size()), std::nullopt};
+    bridged.bridged = true;
+    return bridged;
+  }
+
+  std::optional<MaplessTracks> mapless;
+  int64_t last_map_timestamp_ns = 0;  // the last frame the model's landmarks localized
+
+  bool MayBridge(int64_t timestamp_ns) const {
+    return options.bridge_uncharted && 1e-9 * static_cast<double>(timestamp_ns - last_map_timestamp_ns) <= options.bridge_max_s;
   }
 
   const std::pair<features::Descriptors, std::vector<int>>& LandmarksOf(int keyframe_id) {
@@ -198,9 +241,12 @@ struct Localizer::State {
 
   // The refined pose and its inlier flags when at least `min_inliers` fit.
   std::optional<slam::PoseRefinementResult> Refine(const Correspondences& c, const Rigid3d& initial,
-                                                   const std::vector<bool>& initial_inlier, int min_inliers) const {
+                                                   const std::vector<bool>& initial_inlier, int min_inliers,
+                                                   double outlier_px = 0) const {
+    slam::PoseRefinementOptions gate = refinement;
+    if (outlier_px > 0) gate.outlier_px = outlier_px;
     absl::StatusOr<slam::PoseRefinementResult> refined =
-        slam::RefinePose(c.points_world, c.observations, initial, refinement, initial_inlier);
+        slam::RefinePose(c.points_world, c.observations, initial, gate, initial_inlier);
     if (!refined.ok() || refined->num_inliers < min_inliers) return std::nullopt;
     return *std::move(refined);
   }
@@ -347,6 +393,10 @@ Localizer::Localizer(const slam::Model* model, const Camera& scene_camera, const
   state_->refinement.residuals.focal_px = std::abs(scene_camera.fx);
   state_->refinement.residuals.use_depth = false;
   state_->refinement.outlier_px = options.outlier_px;
+  MaplessTrackOptions mapless = options.mapless;
+  mapless.klt_window_px = options.klt_window_px;  // the pyramids are built for the localizer's window
+  mapless.klt_pyramid_levels = options.klt_pyramid_levels;
+  state_->mapless.emplace(scene_camera, mapless);
 }
 
 Localizer::~Localizer() = default;
@@ -393,10 +443,13 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
                                 s.options.klt_pyramid_levels);
   }
   std::optional<FrameLocalization> tracked;
+  std::vector<int> mapless_outliers;
   if (s.options.tracking && s.have_pose) {
     const Rigid3d predicted = s.velocity_known ? s.last_world_from_camera * s.velocity : s.last_world_from_camera;
+    if (s.options.bridge_uncharted) s.mapless->Flow(s.previous_pyramid, pyramid, predicted);
     tracked = s.Track(pyramid, predicted);
     if (!tracked) tracked = s.TrackFromPrevious(pyramid, predicted);
+    if (!tracked && s.MayBridge(timestamp_ns)) tracked = s.TrackMapless(predicted, &mapless_outliers);
   }
   std::optional<FrameLocalization> result;
   const bool skip_search = s.options.tracking && !s.have_pose && s.have_last_good &&
@@ -442,11 +495,17 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
     s.have_pose = false;
     s.velocity_known = false;
     s.followed.clear();
+    s.mapless->Clear();
     FrameLocalization lost;
     lost.timestamp_ns = timestamp_ns;
     return lost;
   }
   result->timestamp_ns = timestamp_ns;
+  if (!result->bridged) s.last_map_timestamp_ns = timestamp_ns;
+  if (s.options.tracking && s.options.bridge_uncharted) {
+    s.mapless->Update(WrapGray(image), result->world_from_camera,
+                      result->bridged ? mapless_outliers : std::vector<int>());
+  }
   s.velocity_known = s.have_pose;
   if (s.have_pose) s.velocity = s.last_world_from_camera.Inverse() * result->world_from_camera;
   s.have_pose = true;

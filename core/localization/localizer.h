@@ -15,8 +15,12 @@
 //     candidate keyframes from the model's retrieval index, 2D-3D matches to their
 //     landmarks, PnP RANSAC and refinement. A search that fails while the flow holds keeps
 //     the tracked pose and chains the flow from this frame;
-//   - lost, when neither finds enough inliers (the pose is then not invented), and also when
-//     a search's pose is farther from the last one than a person could have moved.
+//   - tracked on the bridge (FrameLocalization::bridged) when the model's landmarks no
+//     longer track, in a place the scan never looked at: the pose is refined on corners
+//     the frames before followed and triangulated (mapless_tracks.h), for up to
+//     bridge_max_s, until the model's landmarks come back into view;
+//   - lost, when none of these finds enough inliers (the pose is then not invented), and also
+//     when a search's pose is farther from the last one than a person could have moved.
 // Pixels are turned into rays through the scene camera's own model (Camera::PixelToRay),
 // so the wide-angle fisheye of the glasses needs no undistorted copy of the image.
 // Written here, on OpenCV's SIFT and flow and our PnP and refinement, because no library at
@@ -32,6 +36,7 @@
 #include "core/camera/camera.h"
 #include "core/features/features.h"
 #include "core/geometry/rigid3.h"
+#include "core/localization/mapless_tracks.h"
 #include "core/slam/model.h"
 
 namespace a3d::localization {
@@ -104,6 +109,19 @@ struct LocalizerOptions {
   double max_jump_m = 0.5;
   double max_speed_m_s = 1.5;
   double jump_gate_horizon_s = 2.0;
+  // The bridge through places the scan never looked at (mapless_tracks.h): when the model's
+  // landmarks no longer track, the pose is refined on corners triangulated from the frames
+  // before, for up to bridge_max_s since the last frame the model's landmarks localized
+  // (the drift grows with it; the next full search takes it out again). Such frames are
+  // tracked and unconfirmed, so searches run every unverified_search_interval_frames.
+  bool bridge_uncharted = true;
+  double bridge_max_s = 8.0;
+  int bridge_min_inliers = 30;
+  double bridge_min_inlier_share = 0.5;
+  // Wider than a search's: the corners' points are triangulated from a short baseline, and
+  // the bridge mostly runs through turns, where the flow is less exact.
+  double bridge_ransac_threshold_px = 8;
+  MaplessTrackOptions mapless;
 };
 
 struct FrameLocalization {
@@ -116,6 +134,7 @@ struct FrameLocalization {
   // pose, so the difference to the search's pose, the drift since the last search, can be
   // taken back out of the frames in between (SequenceLocalizer does).
   std::optional<Rigid3d> flow_world_from_camera;
+  bool bridged = false;             // tracked on triangulated corners, not the model's landmarks
 };
 
 class Localizer {
