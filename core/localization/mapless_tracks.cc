@@ -103,10 +103,16 @@ void MaplessTracks::Update(const cv::Mat& image, const Rigid3d& world_from_camer
 void MaplessTracks::Replenish(const cv::Mat& image, const Rigid3d& world_from_camera) {
   const int wanted = options_.max_tracks - static_cast<int>(tracks_.size());
   if (wanted <= 0) return;
-  cv::Mat mask(image.size(), CV_8UC1, cv::Scalar(255));
-  for (const Track& track : tracks_) cv::circle(mask, track.pixel, options_.min_corner_distance_px, cv::Scalar(0), -1);
+  // Found on the half-size frame (a quarter of the cost, which mattered at 24 fps: the bridge
+  // runs on every frame); the flow then follows them at full size.
+  cv::Mat half;
+  cv::resize(image, half, cv::Size(), 0.5, 0.5, cv::INTER_AREA);
+  const int half_distance_px = std::max(1, options_.min_corner_distance_px / 2);
+  cv::Mat mask(half.size(), CV_8UC1, cv::Scalar(255));
+  for (const Track& track : tracks_) cv::circle(mask, track.pixel * 0.5f, half_distance_px, cv::Scalar(0), -1);
   std::vector<cv::Point2f> corners;
-  cv::goodFeaturesToTrack(image, corners, wanted, options_.corner_quality, options_.min_corner_distance_px, mask);
+  cv::goodFeaturesToTrack(half, corners, wanted, options_.corner_quality, half_distance_px, mask);
+  for (cv::Point2f& corner : corners) corner = (corner + cv::Point2f(0.5f, 0.5f)) * 2.0f - cv::Point2f(0.5f, 0.5f);
   for (const cv::Point2f& corner : corners) {
     const std::optional<Eigen::Vector3d> ray = RayWorld(corner, world_from_camera);
     if (!ray) continue;
