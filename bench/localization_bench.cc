@@ -72,6 +72,7 @@ int main(int argc, char** argv) {
   app.add_option("--bridge-min-parallax-deg", options.mapless.min_parallax_deg, "A corner is triangulated from rays this far apart");
   app.add_option("--bridge-max-reprojection-px", options.mapless.max_reprojection_px, "A corner the pose misses by more is dropped");
   app.add_option("--bridge-max-flow-error", options.mapless.max_flow_error, "A corner's flow with a larger patch difference is dropped");
+  app.add_option("--max-search-wait-frames", options.max_search_wait_frames, "A due search waits for a turn at most this many frames");
   app.add_option("--frames-out", frames_out, "Write one CSV row per frame: timestamp_ns,status,inliers,matches,ms,bridged");
   CLI11_PARSE(app, argc, argv);
 

@@ -94,6 +94,7 @@ struct Localizer::State {
   std::vector<cv::Point2f> tracked_pixels;
   std::vector<cv::Mat> previous_pyramid;
   int frames_since_anchor = 0;
+  int frames_since_search = 0;
   int lost_frames_since_search = 0;  // frames lost since the last full search
   // False from a chained or refreshed anchor until the next full search succeeds.
   bool verified = true;
@@ -454,13 +455,17 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
   std::optional<FrameLocalization> result;
   const bool skip_search = s.options.tracking && !s.have_pose && s.have_last_good &&
                            ++s.lost_frames_since_search < s.options.lost_search_interval_frames;
-  if (tracked && (s.frames_since_anchor < s.SearchInterval() || s.TurningTooFastToSearch(timestamp_ns))) {
+  // Counted from the last search, not the anchor: a turn re-anchors the flow every few frames.
+  const bool search_may_wait = s.frames_since_search < s.SearchInterval() + s.options.max_search_wait_frames &&
+                               s.TurningTooFastToSearch(timestamp_ns);
+  if (tracked && (s.frames_since_anchor < s.SearchInterval() || search_may_wait)) {
     result = tracked;
     if (static_cast<int>(s.followed.size()) < s.options.refresh_below_landmarks) {
       s.ReanchorOnTrackedFrame(pyramid, tracked->world_from_camera);
     }
   } else if (!skip_search) {
     s.lost_frames_since_search = 0;
+    s.frames_since_search = 0;
     absl::StatusOr<std::optional<FrameLocalization>> searched = s.Search(image);
     if (!searched.ok()) return searched.status();
     result = *searched;
@@ -490,6 +495,7 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
     }
   }
   ++s.frames_since_anchor;
+  ++s.frames_since_search;
   if (s.options.tracking) s.previous_pyramid = std::move(pyramid);
   if (!result) {
     s.have_pose = false;

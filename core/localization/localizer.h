@@ -99,6 +99,12 @@ struct LocalizerOptions {
   // than this: the frame is smeared and SIFT finds nothing (on the sim's glasses video most
   // searches during turns above 45 deg/s failed, at 100-300 ms each). 0: never wait.
   double max_search_turn_deg_s = 45;
+  // ... but at most this many frames past due, counted from the last search (a turn
+  // re-anchors the flow every few frames): the flow on projected landmarks drifts through a
+  // long turn (on the sim's paper shop a 1.5 s turn at the start drifted 19 cm and 4.5 deg
+  // before the first search after it). 12 kept small's accuracy (2.7 mm mean, 6 frames:
+  // 3.3 mm) and took paper's worst pose from 19 to 14 cm.
+  int max_search_wait_frames = 12;
   int klt_window_px = 21;
   int klt_pyramid_levels = 3;
   double outlier_px = 4;            // refinement's outlier gate
