@@ -1,0 +1,60 @@
+#!/usr/bin/env python3
+"""Per-sample gaze errors of a map-gaze result against the simulator's truth, to see what the
+Euclidean mean is made of (issue 7): the share of samples more than 10 cm off, their share of
+the sum, and the mean without them.
+
+  bench/gaze_error_outliers.py --data DATA --results OUT --participant P01
+
+OUT/slam/trajectory.txt (the model's trajectory) is aligned to DATA/groundtruth/scan_trajectory.txt
+(Horn, rigid, on common timestamps) as a3d-eval does; hits are OUT/gaze/P/gaze_hits.csv.
+"""
+import argparse
+import csv
+
+import numpy as np
+
+
+def load_tum(path):
+    rows = np.loadtxt(path)
+    return {int(round(r[0] * 1000)): r[1:] for r in rows}
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--data", required=True)
+    parser.add_argument("--results", required=True)
+    parser.add_argument("--participant", required=True)
+    parser.add_argument("--outlier-m", type=float, default=0.1)
+    args = parser.parse_args()
+    model = load_tum(f"{args.results}/slam/trajectory.txt")
+    truth = load_tum(f"{args.data}/groundtruth/scan_trajectory.txt")
+    common = [t for t in model if t in truth]
+    p = np.array([model[t][:3] for t in common])
+    q = np.array([truth[t][:3] for t in common])
+    u, _, vt = np.linalg.svd((q - q.mean(0)).T @ (p - p.mean(0)))
+    d = np.eye(3)
+    d[2, 2] = np.sign(np.linalg.det(u @ vt))
+    rotation = u @ d @ vt
+    translation = q.mean(0) - rotation @ p.mean(0)
+    gaze_truth = {int(r["timestamp_ns"]): r for r in
+                  csv.DictReader(open(f"{args.data}/groundtruth/recordings/{args.participant}/gaze_truth.csv"))}
+    errors = []
+    for row in csv.DictReader(open(f"{args.results}/gaze/{args.participant}/gaze_hits.csv")):
+        true = gaze_truth.get(int(row["timestamp_ns"]))
+        if row["status"] != "hit" or not true or true["face_id"] in ("", "-1"):
+            continue
+        hit = rotation @ np.array([float(row[k]) for k in ("point_x_m", "point_y_m", "point_z_m")]) + translation
+        true_point = np.array([float(true[k]) for k in ("point_x_m", "point_y_m", "point_z_m")])
+        errors.append(np.linalg.norm(hit - true_point))
+    errors = np.array(errors)
+    if errors.size == 0:
+        raise SystemExit("no mapped sample has a true hit")
+    outliers = errors > args.outlier_m
+    print(f"{args.participant}: {errors.size} samples, Euclidean mean {1000 * errors.mean():.1f} mm, "
+          f"median {1000 * np.median(errors):.1f} mm; {outliers.sum()} ({outliers.mean():.1%}) over "
+          f"{100 * args.outlier_m:.0f} cm make {errors[outliers].sum() / errors.sum():.0%} of the sum; "
+          f"mean without them {1000 * errors[~outliers].mean():.1f} mm")
+
+
+if __name__ == "__main__":
+    main()
