@@ -55,6 +55,8 @@ absl::Status ReadLocalizerParameters(const json& p, localization::LocalizerOptio
   A3D_ASSIGN_OR_RETURN(o->max_jump_m, DoubleParameterIn(p, "max_jump_m", o->max_jump_m, 0, 1000));
   A3D_ASSIGN_OR_RETURN(o->max_speed_m_s, DoubleParameterIn(p, "max_speed_m_s", o->max_speed_m_s, 0, 100));
   A3D_ASSIGN_OR_RETURN(o->search_width_px, IntParameterIn(p, "search_width_px", o->search_width_px, 64, 10000));
+  A3D_ASSIGN_OR_RETURN(o->bridge_uncharted, BoolParameter(p, "bridge_uncharted", o->bridge_uncharted));
+  A3D_ASSIGN_OR_RETURN(o->bridge_max_s, DoubleParameterIn(p, "bridge_max_s", o->bridge_max_s, 0, 600));
   return absl::OkStatus();
 }
 
@@ -212,10 +214,10 @@ std::vector<std::string> Warnings(size_t frames, double rate) {
 }
 
 std::string FramesCsv(const std::vector<FrameLocalization>& frames) {
-  std::string text = "timestamp_ns,status,inliers,matches\n";
+  std::string text = "timestamp_ns,status,inliers,matches,bridged\n";
   for (const FrameLocalization& frame : frames) {
     absl::StrAppend(&text, frame.timestamp_ns, ",", ToAbsl(localization::FrameStatusName(frame.status)), ",",
-                    frame.inliers, ",", frame.matches, "\n");
+                    frame.inliers, ",", frame.matches, ",", frame.bridged ? 1 : 0, "\n");
   }
   return text;
 }
@@ -240,7 +242,7 @@ absl::StatusOr<LocalizeRecordingParameters> LocalizeRecordingParametersFrom(cons
       p, {"model", "format", "tracking", "retrieval_candidates", "min_inliers", "tracking_min_inliers",
           "max_frames_per_anchor", "ransac_threshold_px", "ransac_iterations", "match_ratio", "max_features",
           "max_jump_m", "max_speed_m_s", "search_width_px", "fill_backwards", "correct_drift", "max_fill_frames",
-          "max_frames", "scan_id"}));
+          "max_frames", "scan_id", "bridge_uncharted", "bridge_max_s"}));
   LocalizeRecordingParameters out;
   A3D_ASSIGN_OR_RETURN(out.model, StringParameter(p, "model", ""));
   A3D_ASSIGN_OR_RETURN(out.format, StringParameter(p, "format", out.format));
@@ -303,6 +305,8 @@ absl::StatusOr<StageResult> RunLocalizeRecording(const StageContext& context) {
       {"decode_seconds", localized.decode_s},
       {"localize_seconds", localized.localize_s},
       {"longest_loss", LongestLoss(localized.frames)},
+      {"bridged", std::count_if(localized.frames.begin(), localized.frames.end(),
+                                [](const FrameLocalization& frame) { return frame.bridged; })},
       {"backward_filled", localized.backward_filled},
       {"drift_corrected", localized.drift_corrected},
       {"tracking", parameters.sequence.localizer.tracking},

@@ -124,7 +124,7 @@ TEST(LocalizeRecordingStage, LocalizesTheScannedAisleAndNothingOfAnotherPlace) {
   EXPECT_GE(differences_m.size(), trajectory->size() - 2);
   EXPECT_LT(Median(differences_m), 0.02) << "where the builder put the same frames";
   const std::string frames_csv = testing::ReadTextFile(dir / "out" / "frames.csv");
-  EXPECT_THAT(frames_csv, ::testing::StartsWith("timestamp_ns,status,inliers,matches\n"));
+  EXPECT_THAT(frames_csv, ::testing::StartsWith("timestamp_ns,status,inliers,matches,bridged\n"));
   EXPECT_EQ(std::count(frames_csv.begin(), frames_csv.end(), '\n'), kRecordingFrames + 1);
   ASSERT_EQ(result->outputs.size(), 3u);
   EXPECT_EQ(result->outputs[0], (std::pair<std::string, fs::path>("trajectory", "camera_trajectory.txt")));

@@ -189,7 +189,7 @@ struct Localizer::State {
   // The bridge (LocalizerOptions::bridge_uncharted): the pose refined on the triangulated
   // corners; the tracks it does not explain go to `outlier_tracks`. The model's landmarks of
   // this view, if any, are projected in afresh (Localize re-anchors on the frame).
-  std::optional<FrameLocalization> TrackMapless(const Rigid3d& predicted, std::vector<int>* outlier_tracks) {
+  std::optional<FrameLocalization> TrackMapless(std::vector<int>* outlier_tracks) {
     Correspondences c;
     for (const MaplessPoint& point : mapless->Triangulated()) AddPoint(point.track, point.pixel, point.point_world, &c);
     if (static_cast<int>(c.landmarks.size()) < options.bridge_min_inliers) return std::nullopt;
@@ -450,7 +450,7 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
     if (s.options.bridge_uncharted) s.mapless->Flow(s.previous_pyramid, pyramid, predicted);
     tracked = s.Track(pyramid, predicted);
     if (!tracked) tracked = s.TrackFromPrevious(pyramid, predicted);
-    if (!tracked && s.MayBridge(timestamp_ns)) tracked = s.TrackMapless(predicted, &mapless_outliers);
+    if (!tracked && s.MayBridge(timestamp_ns)) tracked = s.TrackMapless(&mapless_outliers);
   }
   std::optional<FrameLocalization> result;
   const bool skip_search = s.options.tracking && !s.have_pose && s.have_last_good &&
