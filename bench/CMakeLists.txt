@@ -39,7 +39,7 @@ if(TARGET a3d_localization)
                         CLI11::CLI11 nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_videoio)
   # Why full searches fail, frame by frame, with the true pose of a simulated recording.
   add_executable(localization_diagnose localization_diagnose.cc)
-  target_link_libraries(localization_diagnose PRIVATE a3d_slam_model a3d_slam_optimization a3d_eval a3d_capture a3d_scan a3d_util
+  target_link_libraries(localization_diagnose PRIVATE a3d_localization a3d_slam_model a3d_slam_optimization a3d_eval a3d_capture a3d_scan a3d_util
                         CLI11::CLI11 nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_videoio)
 endif()
 

@@ -13,6 +13,8 @@ import csv
 
 import numpy as np
 
+from trajectory_error_by_aisle import rigid_alignment  # same folder
+
 
 def load_tum(path):
     rows = np.loadtxt(path)
@@ -29,13 +31,8 @@ def main():
     model = load_tum(f"{args.results}/slam/trajectory.txt")
     truth = load_tum(f"{args.data}/groundtruth/scan_trajectory.txt")
     common = [t for t in model if t in truth]
-    p = np.array([model[t][:3] for t in common])
-    q = np.array([truth[t][:3] for t in common])
-    u, _, vt = np.linalg.svd((q - q.mean(0)).T @ (p - p.mean(0)))
-    d = np.eye(3)
-    d[2, 2] = np.sign(np.linalg.det(u @ vt))
-    rotation = u @ d @ vt
-    translation = q.mean(0) - rotation @ p.mean(0)
+    rotation, translation = rigid_alignment(np.array([model[t][:3] for t in common]),
+                                            np.array([truth[t][:3] for t in common]))
     gaze_truth = {int(r["timestamp_ns"]): r for r in
                   csv.DictReader(open(f"{args.data}/groundtruth/recordings/{args.participant}/gaze_truth.csv"))}
     errors = []

@@ -35,6 +35,7 @@
 #include "core/capture/recording_io.h"
 #include "core/eval/alignment.h"
 #include "core/features/features.h"
+#include "core/localization/localizer.h"
 #include "core/scan/tum_format.h"
 #include "core/slam/model.h"
 #include "core/slam/pnp.h"
@@ -60,27 +61,12 @@ struct Diagnoser {
   const a3d::slam::Model* model = nullptr;
   a3d::Camera camera;
   double true_px = 4;
-  int search_width_px = 640;
   double match_ratio = 0.8;
 
   std::optional<Eigen::Vector2d> Normalize(const Eigen::Vector2d& pixel) const {
     const std::optional<Eigen::Vector3d> ray = camera.PixelToRay(pixel);
     if (!ray || ray->z() < 0.05) return std::nullopt;
     return Eigen::Vector2d(ray->head<2>() / ray->z());
-  }
-
-  // SIFT as the localizer's search runs it: on the frame shrunk to about search_width_px.
-  absl::StatusOr<a3d::features::FrameFeatures> Features(const cv::Mat& gray) const {
-    const int downscale = std::max(1, static_cast<int>(std::lround(static_cast<double>(gray.cols) / search_width_px)));
-    cv::Mat small = gray;
-    if (downscale > 1) cv::resize(gray, small, cv::Size(), 1.0 / downscale, 1.0 / downscale, cv::INTER_AREA);
-    const a3d::features::GrayImage image{small.cols, small.rows, std::vector<uint8_t>(small.datastart, small.dataend)};
-    absl::StatusOr<a3d::features::FrameFeatures> features = a3d::features::ExtractSift(image, nullptr, {});
-    if (!features.ok()) return features.status();
-    for (a3d::features::Keypoint& keypoint : features->keypoints) {
-      keypoint.pixel = (keypoint.pixel.array() + 0.5f) * static_cast<float>(downscale) - 0.5f;
-    }
-    return features;
   }
 
   // Matches the frame's features to `landmarks` (each once) and scores them with the truth.
@@ -174,6 +160,7 @@ int main(int argc, char** argv) {
   int every = 0, oracle_keyframes = 5, candidates = 5;
   double oracle_radius_m = 1.5, oracle_angle_deg = 40, visible_range_m = 6;
   Diagnoser d;
+  const a3d::localization::LocalizerOptions search;  // the localizer's defaults: the features its search sees
   app.add_option("--model", model_dir, "Model folder")->required();
   app.add_option("--recording", recording_dir, "Neutral recording folder")->required();
   app.add_option("--truth", truth_path, "True scene-camera trajectory of the recording (TUM)")->required();
@@ -242,7 +229,9 @@ int main(int argc, char** argv) {
     if (true_it == true_pose_at.end()) continue;
     const Rigid3d& true_pose = true_it->second;
     cv::cvtColor(bgr, gray, cv::COLOR_BGR2GRAY);
-    absl::StatusOr<a3d::features::FrameFeatures> features = d.Features(gray);
+    const a3d::features::GrayImage image{gray.cols, gray.rows, std::vector<uint8_t>(gray.datastart, gray.dataend)};
+    absl::StatusOr<a3d::features::FrameFeatures> features =
+        a3d::localization::ExtractSearchFeatures(image, search.search_width_px, search.sift);
     if (!features.ok()) return Fail(std::string(features.status().message()));
 
     const a3d::features::BowVector bow = model->vocabulary.Transform(features->descriptors);

@@ -53,6 +53,23 @@ cv::Mat WrapGray(const features::GrayImage& image) {
 
 }  // namespace
 
+absl::StatusOr<features::FrameFeatures> ExtractSearchFeatures(const features::GrayImage& image, int search_width_px,
+                                                              const features::SiftOptions& sift) {
+  const int downscale = std::max(1, static_cast<int>(std::lround(static_cast<double>(image.width) / search_width_px)));
+  if (downscale <= 1) return features::ExtractSift(image, nullptr, sift);
+  const double factor = downscale;
+  cv::Mat small;
+  cv::resize(WrapGray(image), small, cv::Size(), 1.0 / factor, 1.0 / factor, cv::INTER_AREA);
+  const features::GrayImage shrunk{small.cols, small.rows, std::vector<uint8_t>(small.datastart, small.dataend)};
+  absl::StatusOr<features::FrameFeatures> features = features::ExtractSift(shrunk, nullptr, sift);
+  if (!features.ok()) return features.status();
+  // Pixel centres: (x + 0.5) * factor - 0.5 in the full frame.
+  for (features::Keypoint& keypoint : features->keypoints) {
+    keypoint.pixel = (keypoint.pixel.array() + 0.5f) * static_cast<float>(factor) - 0.5f;
+  }
+  return features;
+}
+
 struct Localizer::State {
   const slam::Model* model = nullptr;
   Camera camera;
@@ -325,26 +342,9 @@ struct Localizer::State {
                              static_cast<int>(c.landmarks.size()), std::nullopt};
   }
 
-  // SIFT on the frame, shrunk by options.search_downscale; keypoints in full-frame pixels.
-  absl::StatusOr<features::FrameFeatures> ExtractSearchFeatures(const features::GrayImage& image) const {
-    const int downscale = std::max(1, static_cast<int>(std::lround(static_cast<double>(image.width) / options.search_width_px)));
-    if (downscale <= 1) return features::ExtractSift(image, nullptr, options.sift);
-    const double factor = downscale;
-    cv::Mat small;
-    cv::resize(WrapGray(image), small, cv::Size(), 1.0 / factor, 1.0 / factor, cv::INTER_AREA);
-    const features::GrayImage shrunk{small.cols, small.rows, std::vector<uint8_t>(small.datastart, small.dataend)};
-    absl::StatusOr<features::FrameFeatures> features = features::ExtractSift(shrunk, nullptr, options.sift);
-    if (!features.ok()) return features.status();
-    // Pixel centres: (x + 0.5) * factor - 0.5 in the full frame.
-    for (features::Keypoint& keypoint : features->keypoints) {
-      keypoint.pixel = (keypoint.pixel.array() + 0.5f) * static_cast<float>(factor) - 0.5f;
-    }
-    return features;
-  }
-
   // SIFT, retrieval, descriptor matches to the candidates' landmarks, PnP RANSAC, refinement.
   absl::StatusOr<std::optional<FrameLocalization>> Search(const features::GrayImage& image) {
-    absl::StatusOr<features::FrameFeatures> features = ExtractSearchFeatures(image);
+    absl::StatusOr<features::FrameFeatures> features = ExtractSearchFeatures(image, options.search_width_px, options.sift);
     if (!features.ok()) return features.status();
     if (features->keypoints.empty()) return std::optional<FrameLocalization>();
     const features::BowVector bow = model->vocabulary.Transform(features->descriptors);

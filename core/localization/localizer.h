@@ -143,6 +143,13 @@ struct FrameLocalization {
   bool bridged = false;             // tracked on triangulated corners, not the model's landmarks
 };
 
+// The features a full search extracts: SIFT on the frame shrunk by the whole factor that
+// brings its width nearest `search_width_px` (LocalizerOptions::search_width_px), keypoints
+// in full-frame pixels. Public so diagnostics (bench/localization_diagnose) see what the
+// search sees.
+absl::StatusOr<features::FrameFeatures> ExtractSearchFeatures(const features::GrayImage& image, int search_width_px,
+                                                              const features::SiftOptions& sift);
+
 class Localizer {
  public:
   // `model` must outlive the localizer. InvalidArgument when the scene camera does not

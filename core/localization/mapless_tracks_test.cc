@@ -84,13 +84,23 @@ std::optional<Rigid3d> PoseFromTracks(const MaplessTracks& tracks, const Camera&
   return refined->world_from_camera;
 }
 
-TEST(MaplessTracksTest, TriangulatesTheWallFromKnownPoses) {
+// The wall seen from the first pose, its corners detected there.
+class MaplessTracksTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    image = Render(texture, camera, PoseAt(0));
+    previous = Pyramid(image);
+    tracks.Update(image, PoseAt(0), {});
+  }
+
   const Camera camera = Camera::Pinhole(640, 480, 500, 500, 319.5, 239.5);
   const cv::Mat texture = WallTexture();
-  MaplessTracks tracks(camera, MaplessTrackOptions{});
-  cv::Mat image = Render(texture, camera, PoseAt(0));
-  std::vector<cv::Mat> previous = Pyramid(image);
-  tracks.Update(image, PoseAt(0), {});
+  MaplessTracks tracks{camera, MaplessTrackOptions{}};
+  cv::Mat image;
+  std::vector<cv::Mat> previous;
+};
+
+TEST_F(MaplessTracksTest, TriangulatesTheWallFromKnownPoses) {
   ASSERT_GT(tracks.size(), 100) << "no corners found in the textured wall";
   EXPECT_TRUE(tracks.Triangulated().empty()) << "one view cannot triangulate anything";
   for (int frame = 1; frame <= 30; ++frame) {
@@ -112,13 +122,7 @@ TEST(MaplessTracksTest, TriangulatesTheWallFromKnownPoses) {
 // The bridge itself: known poses for 30 frames (the model's landmarks tracked), then 20
 // frames localized on the triangulated corners alone, each pose feeding the next
 // triangulations. The drift after 20 frames (40 cm walked) stays within 2 cm.
-TEST(MaplessTracksTest, CarriesThePoseOnWithoutTheModel) {
-  const Camera camera = Camera::Pinhole(640, 480, 500, 500, 319.5, 239.5);
-  const cv::Mat texture = WallTexture();
-  MaplessTracks tracks(camera, MaplessTrackOptions{});
-  cv::Mat image = Render(texture, camera, PoseAt(0));
-  std::vector<cv::Mat> previous = Pyramid(image);
-  tracks.Update(image, PoseAt(0), {});
+TEST_F(MaplessTracksTest, CarriesThePoseOnWithoutTheModel) {
   Rigid3d pose = PoseAt(0), velocity;
   for (int frame = 1; frame <= 50; ++frame) {
     image = Render(texture, camera, PoseAt(frame));
@@ -139,17 +143,12 @@ TEST(MaplessTracksTest, CarriesThePoseOnWithoutTheModel) {
   EXPECT_LT(RotationDistanceDeg(pose, PoseAt(50)), 0.5);
 }
 
-TEST(MaplessTracksTest, ABlankFrameLosesEveryTrack) {
-  const Camera camera = Camera::Pinhole(640, 480, 500, 500, 319.5, 239.5);
-  const cv::Mat texture = WallTexture();
-  MaplessTracks tracks(camera, MaplessTrackOptions{});
-  const cv::Mat image = Render(texture, camera, PoseAt(0));
-  tracks.Update(image, PoseAt(0), {});
+TEST_F(MaplessTracksTest, ABlankFrameLosesEveryTrack) {
   ASSERT_GT(tracks.size(), 0);
   const cv::Mat blank(image.size(), CV_8UC1, cv::Scalar(200));
   tracks.Update(blank, PoseAt(1), {});  // nothing to add in a blank frame
   const int before = tracks.size();
-  tracks.Flow(Pyramid(image), Pyramid(blank), PoseAt(1));
+  tracks.Flow(previous, Pyramid(blank), PoseAt(1));
   EXPECT_LT(tracks.size(), before / 4) << "flow into a frame without texture must not keep the tracks";
 }
 
