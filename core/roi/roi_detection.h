@@ -1,0 +1,148 @@
+#pragma once
+// 2D ROI detection (issue 8, stage detect-rois; paper section 3, "Automated 3D Annotation of
+// Regions of Interest"): every reference image of every ROI is searched for in a video frame
+// with SIFT, Lowe's ratio test and a RANSAC homography; the polygon (the reference's corners
+// through the homography) must be plausible; look-alike references compete for the place and
+// the one whose colours explain the frame best wins; a detection whose transform disagrees
+// with that of the same ROI in nearby frames is dropped (the paper's temporal filter).
+//
+// Why by hand: OpenCV gives SIFT, FLANN, findHomography and warpPerspective; the detector
+// around them (one index for all references with a per-reference ratio test, several
+// instances per reference, the look-alike contest and the temporal check) is specific to this
+// task and exists in no library we can use.
+
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <Eigen/LU>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "core/features/features.h"
+
+namespace a3d::roi {
+
+// One part of one ROI as the lab gave it: an image of the package front, logo or sign.
+struct RoiReference {
+  int roi_id = 0;
+  int part = 0;
+  std::string name;  // for messages
+  features::RgbImage image;
+};
+
+struct RoiDetectorOptions {
+  // SIFT. References are scaled so their longer side is reference_size_px (texture detail the
+  // frame can show; a 2000 px logo scan would otherwise give features no frame sees).
+  int reference_size_px = 480;
+  int reference_max_features = 1000;
+  int frame_max_features = 6000;
+  double contrast_threshold = 0.03;
+  // Matching: the k nearest reference descriptors of each frame descriptor (one FLANN index
+  // for all references); for each reference among them the ratio test compares its nearest
+  // with its own second nearest, so look-alike references do not cancel each other out.
+  int neighbours = 8;
+  double ratio = 0.8;
+  // Homography: RANSAC reprojection threshold in frame pixels; instances per reference are
+  // found one after the other, removing the inliers of each.
+  double ransac_threshold_px = 5.0;
+  int min_inliers = 12;
+  double min_inlier_share = 0.2;  // of the reference's matches left for this instance
+  int max_instances_per_reference = 6;
+  // Polygon sanity: convex, area, interior angles, and the sides' ratio against the
+  // reference's aspect (a package seen very obliquely is not matched reliably anyway).
+  double min_area_px = 900;
+  double max_area_fraction = 0.9;  // of the frame
+  double min_angle_deg = 35;
+  double max_angle_deg = 145;
+  double max_aspect_change = 4.0;  // (width/height in the frame) / (in the reference), or inverse
+  // Look-alikes: detections of different references whose polygons overlap by more than this
+  // IoU compete; each is scored by how well the frame, warped into the reference, matches
+  // the reference's colours (one gain and offset for all channels, so a shifted hue is not
+  // explained away), and only the best stays.
+  double lookalike_iou = 0.3;
+  int appearance_size_px = 96;
+  // Temporal filter (the paper's): the same ROI part detected in a frame within
+  // temporal_window_s must be where the frame-to-frame motion of that image region puts it,
+  // corners within temporal_max_corner_error (a share of the polygon's diagonal). Detections
+  // contradicted by every neighbour that can be checked are dropped; with
+  // require_temporal_support, so is a detection that no neighbour confirms when neighbour
+  // frames exist.
+  double temporal_window_s = 1.5;
+  double temporal_max_corner_error = 0.15;
+  bool require_temporal_support = true;
+
+  absl::Status Validate() const;
+};
+
+// Why a candidate was dropped; kNone for kept detections.
+enum class RejectionReason { kNone, kPolygon, kLookalike, kTemporal };
+const char* RejectionReasonName(RejectionReason reason);  // "", "polygon", "lookalike", "temporal"
+
+struct RoiDetection {
+  int roi_id = 0;
+  int part = 0;
+  int reference_index = 0;  // into the detector's references
+  int reference_width = 0;  // of the reference image as given, pixels
+  int reference_height = 0;
+  double score = 0;         // appearance agreement in [0, 1] (1 = the colours match exactly)
+  int inliers = 0;
+  // frame_px = H * reference_px (homogeneous; reference pixels of the image as given), both
+  // with pixel centres at integer coordinates.
+  Eigen::Matrix3d frame_from_reference = Eigen::Matrix3d::Identity();
+  // The reference's outer corners (pixel-corner convention, as a3d-eval's roi2d.csv) in
+  // the frame, clipped to the frame; 3 or more vertices.
+  std::vector<Eigen::Vector2d> polygon_px;
+  RejectionReason rejection = RejectionReason::kNone;
+};
+
+// One frame's detections together with what the temporal filter needs of the frame.
+struct FrameDetections {
+  int64_t frame_index = 0;
+  int64_t timestamp_ns = 0;
+  std::vector<RoiDetection> detections;  // kept and rejected
+  // The frame's SIFT keypoints and descriptors (kept for the temporal filter).
+  features::FrameFeatures features;
+};
+
+class RoiDetector {
+ public:
+  // Extracts the references' features and builds the index. InvalidArgument naming the
+  // reference for an empty or featureless image, duplicate (roi_id, part), bad options.
+  static absl::StatusOr<std::unique_ptr<RoiDetector>> Create(std::vector<RoiReference> references,
+                                                             const RoiDetectorOptions& options);
+  ~RoiDetector();
+
+  // Candidates in one frame: kept detections and those rejected for their polygon or as the
+  // losing look-alike (the temporal filter runs over a sequence, FilterTemporally).
+  absl::StatusOr<FrameDetections> Detect(const features::RgbImage& frame, int64_t frame_index,
+                                         int64_t timestamp_ns) const;
+
+  const std::vector<RoiReference>& references() const;
+  const RoiDetectorOptions& options() const;
+
+ private:
+  struct Impl;
+  explicit RoiDetector(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// Polygon sanity of a homography for a reference of the given size (pixels); kNone when
+// plausible. Exposed for tests.
+RejectionReason CheckPolygon(const Eigen::Matrix3d& frame_from_reference, int reference_width,
+                             int reference_height, int frame_width, int frame_height,
+                             const RoiDetectorOptions& options);
+
+// The paper's temporal filter: marks the kept detections of frames [begin, end) that the
+// frames within temporal_window_s contradict (or, with require_temporal_support, do not
+// confirm) as kTemporal; every frame of `frames` may serve as a neighbour (so a long video
+// can be decided in a sliding window). Frames need their features (Detect keeps them).
+// Deciding a frame again gives the same answer.
+void FilterTemporally(const RoiDetectorOptions& options, std::vector<FrameDetections>* frames, size_t begin = 0,
+                      size_t end = static_cast<size_t>(-1));
+
+}  // namespace a3d::roi
