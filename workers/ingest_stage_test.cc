@@ -237,7 +237,7 @@ TEST(Ingest, CancelStopsTheStage) {
 }
 
 TEST(Stages, RegistryAndUnknownStage) {
-  EXPECT_THAT(StageNames(), ElementsAre("ingest", "build-model", "fuse-mesh", "localize-recording", "map-gaze",
+  EXPECT_THAT(StageNames(), ElementsAre("ingest", "build-model", "fuse-mesh", "detect-rois", "localize-recording", "map-gaze",
                                        "study-saliency"));
   testing::TempDir dir;
   fs::create_directories(dir / "in");

@@ -7,6 +7,7 @@
 #include "absl/strings/str_join.h"
 #include "core/util/status.h"
 #include "workers/build_model_stage.h"
+#include "workers/detect_rois_stage.h"
 #include "workers/fuse_mesh_stage.h"
 #include "workers/ingest_stage.h"
 #include "workers/localize_recording_stage.h"
@@ -24,6 +25,9 @@ const std::vector<StageInfo>& Stages() {
        RunBuildModel},
       {"fuse-mesh", "dense textured mesh of a scan: block TSDF fusion with the model's poses, marching cubes; PLY + glTF",
        RunFuseMesh},
+      {"detect-rois",
+       "the ROIs' reference images found in a scan's HD video: SIFT + homography, look-alike contest, temporal filter",
+       RunDetectRois},
       {"localize-recording",
        "every scene frame of an ETG recording localized in the model: TUM trajectory, per-frame status, report",
        RunLocalizeRecording},

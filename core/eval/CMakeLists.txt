@@ -11,8 +11,8 @@ a3d_module(NAME eval
   SOURCES alignment.cc statistics.cc trajectory_metrics.cc localization_metrics.cc polygon_iou.cc
           result_tables.cc gaze_metrics.cc roi2d_metrics.cc aoi_compare.cc mesh_metrics.cc
           roi3d_metrics.cc metrics_json.cc dataset_layout.cc evaluate.cc groundtruth_results.cc
-          observed_surface.cc fixation_metrics.cc
-  PUBLIC_DEPS a3d_eval_aoi a3d_scan a3d_capture a3d_raycast nlohmann_json::nlohmann_json
+          observed_surface.cc fixation_metrics.cc roi_definition_ids.cc
+  PUBLIC_DEPS a3d_eval_aoi a3d_roi_definitions a3d_scan a3d_capture a3d_raycast nlohmann_json::nlohmann_json
               absl::flat_hash_set
   PRIVATE_DEPS opencv_core opencv_imgproc)
 

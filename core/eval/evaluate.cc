@@ -15,6 +15,7 @@
 #include "core/eval/metrics_json.h"
 #include "core/eval/result_tables.h"
 #include "core/eval/roi3d_metrics.h"
+#include "core/eval/roi_definition_ids.h"
 #include "core/mesh/ply_io.h"
 #include "core/scan/camera_json.h"
 #include "core/scan/tum_format.h"
@@ -236,7 +237,9 @@ class Evaluator {
 
   absl::Status EvaluateRoi2d() {
     if (!Exists(results_.roi2d_detections)) return absl::OkStatus();
-    A3D_ASSIGN_OR_RETURN(const std::vector<RoiPolygon> truth, ReadRoiPolygonsCsv(truth_.roi2d_csv));
+    A3D_ASSIGN_OR_RETURN(std::vector<RoiPolygon> truth, ReadRoiPolygonsCsv(truth_.roi2d_csv));
+    A3D_ASSIGN_OR_RETURN(const RoiIdMap definition_ids, DefinitionIdsOfTrueRois(data_dir_));
+    MapRoiIds(definition_ids, &truth);
     A3D_ASSIGN_OR_RETURN(const std::vector<RoiPolygon> detections,
                          ReadRoiPolygonsCsv(results_.roi2d_detections));
     A3D_ASSIGN_OR_RETURN(const Roi2dMetrics metrics,
@@ -251,7 +254,8 @@ class Evaluator {
     ids.erase(-1);
     if (Exists(truth_.rois_json)) {
       A3D_ASSIGN_OR_RETURN(const std::vector<RoiDefinition> rois, ReadRoisJson(truth_.rois_json));
-      for (const RoiDefinition& roi : rois) ids.insert(roi.id);
+      A3D_ASSIGN_OR_RETURN(const RoiIdMap definition_ids, DefinitionIdsOfTrueRois(data_dir_));
+      for (const RoiDefinition& roi : rois) ids.insert(DefinitionIdOf(definition_ids, roi.id));
     }
     return std::vector<int>(ids.begin(), ids.end());
   }
@@ -292,9 +296,13 @@ class Evaluator {
                                       ? IdentityTransfer(truth->face_areas_m2)
                                       : TransferFacesToTruth(*result_mesh, *truth->raycast, all_labels);
     A3D_ASSIGN_OR_RETURN(const std::vector<int> roi_ids, RoiIds(*truth));
-    Json json = {{"faces_labelled", result_mesh == nullptr ? "true mesh" : "mesh/mesh.ply"}};
+    A3D_ASSIGN_OR_RETURN(const RoiIdMap definition_ids, DefinitionIdsOfTrueRois(data_dir_));
+    std::vector<int> true_face_roi = truth->mesh.face_roi;
+    MapRoiIds(definition_ids, &true_face_roi);
+    Json json = {{"faces_labelled", result_mesh == nullptr ? "true mesh" : "mesh/mesh.ply"},
+                 {"roi_ids", definition_ids.empty() ? "as in rois.json" : "ROI definitions (references/)"}};
     for (const Labelling& labelling : labellings) {
-      json[labelling.key] = ToJson(ComputeRoi3dOverlap(labelling.labels, transfer, truth->mesh.face_roi,
+      json[labelling.key] = ToJson(ComputeRoi3dOverlap(labelling.labels, transfer, true_face_roi,
                                                        truth->face_areas_m2, roi_ids));
     }
     output_["roi3d"] = std::move(json);

@@ -8,6 +8,7 @@
 #include "core/eval/evaluate.h"
 #include "core/eval/fixation_metrics.h"
 #include "core/eval/result_tables.h"
+#include "core/eval/roi_definition_ids.h"
 #include "core/mesh/ply_io.h"
 #include "core/util/file_io.h"
 #include "core/util/status.h"
@@ -50,8 +51,10 @@ absl::Status WriteTrueFixations(const fs::path& gaze_truth, const fs::path& fixa
   return WriteFixationsCsv(TrueFixations(truth), fixations);
 }
 
-absl::Status WriteTrueFaceRois(const fs::path& scene_ply, const ResultPaths& results) {
-  A3D_ASSIGN_OR_RETURN(const TriangleMesh mesh, ReadPly(scene_ply));
+absl::Status WriteTrueFaceRois(const fs::path& scene_ply, const std::map<int, int>& definition_ids,
+                               const ResultPaths& results) {
+  A3D_ASSIGN_OR_RETURN(TriangleMesh mesh, ReadPly(scene_ply));
+  MapRoiIds(definition_ids, &mesh.face_roi);
   if (mesh.face_roi.empty()) {
     return absl::InvalidArgumentError(
         absl::StrCat(scene_ply.string(), ": faces have no roi_id property"));
@@ -79,8 +82,17 @@ absl::Status WriteGroundTruthResults(const fs::path& data_dir, const fs::path& r
     A3D_RETURN_IF_ERROR(WriteTrueGazeHits(truth.GazeTruth(participant), results.GazeHits(participant)));
     A3D_RETURN_IF_ERROR(WriteTrueFixations(truth.GazeTruth(participant), results.Fixations(participant)));
   }
-  A3D_RETURN_IF_ERROR(CopyFile(truth.roi2d_csv, results.roi2d_detections));
-  A3D_RETURN_IF_ERROR(WriteTrueFaceRois(truth.scene_ply, results));
+  // Results name ROIs by the definitions (docs/rois.md), so the truth's placements are
+  // written as their definitions' ids.
+  A3D_ASSIGN_OR_RETURN(const RoiIdMap definition_ids, DefinitionIdsOfTrueRois(data_dir));
+  if (definition_ids.empty()) {
+    A3D_RETURN_IF_ERROR(CopyFile(truth.roi2d_csv, results.roi2d_detections));
+  } else {
+    A3D_ASSIGN_OR_RETURN(std::vector<RoiPolygon> polygons, ReadRoiPolygonsCsv(truth.roi2d_csv));
+    MapRoiIds(definition_ids, &polygons);
+    A3D_RETURN_IF_ERROR(WriteRoiPolygonsCsv(polygons, results.roi2d_detections));
+  }
+  A3D_RETURN_IF_ERROR(WriteTrueFaceRois(truth.scene_ply, definition_ids, results));
   return CopyFile(truth.aoi_stats_json, results.aoi_stats_json);
 }
 

@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "core/eval/json_text.h"
 #include "core/scan/scan_text.h"
@@ -234,6 +235,17 @@ absl::Status WriteFaceRoiCsv(const std::vector<FaceRoiLabel>& labels,
                              const std::filesystem::path& path) {
   std::string text = "face_id,roi_id\n";
   for (const FaceRoiLabel& label : labels) absl::StrAppend(&text, label.face_id, ",", label.roi_id, "\n");
+  return WriteFileAtomically(path, text);
+}
+
+absl::Status WriteRoiPolygonsCsv(const std::vector<RoiPolygon>& polygons, const std::filesystem::path& path) {
+  std::string text = "frame_index,timestamp_ns,roi_id,polygon_px\n";
+  for (const RoiPolygon& p : polygons) {
+    std::string points;
+    for (const Eigen::Vector2d& v : p.polygon_px)
+      absl::StrAppend(&points, points.empty() ? "" : " ", absl::StrFormat("%.17g %.17g", v.x(), v.y()));
+    absl::StrAppend(&text, p.frame_index, ",", p.timestamp_ns, ",", p.roi_id, ",\"", points, "\"\n");
+  }
   return WriteFileAtomically(path, text);
 }
 

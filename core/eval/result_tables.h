@@ -82,6 +82,8 @@ absl::StatusOr<std::vector<RoiDefinition>> ReadRoisJson(const std::filesystem::p
 absl::Status WriteGazeHitsCsv(const std::vector<GazeHit>& hits, const std::filesystem::path& path);
 // With map-gaze's columns (docs/formats.md); the point, face, ROI and dispersion empty / -1.
 absl::Status WriteFixationsCsv(const std::vector<FixationInterval>& fixations, const std::filesystem::path& path);
+// roi2d.csv's columns; coordinates that read back exactly.
+absl::Status WriteRoiPolygonsCsv(const std::vector<RoiPolygon>& polygons, const std::filesystem::path& path);
 absl::Status WriteFaceRoiCsv(const std::vector<FaceRoiLabel>& labels,
                              const std::filesystem::path& path);
 

@@ -14,7 +14,7 @@ if(A3D_SIM_SOURCES)
   a3d_module(NAME sim
     SOURCES ${A3D_SIM_SOURCES}
     PUBLIC_DEPS a3d_raycast a3d_mesh a3d_capture a3d_scan opencv_core
-    PRIVATE_DEPS a3d_eval opencv_imgproc opencv_imgcodecs opencv_videoio nlohmann_json::nlohmann_json fmt::fmt)
+    PRIVATE_DEPS a3d_eval a3d_roi_definitions opencv_imgproc opencv_imgcodecs opencv_videoio nlohmann_json::nlohmann_json fmt::fmt)
 endif()
 if(A3D_SIM_TESTS)
   a3d_test(NAME sim_test SOURCES ${A3D_SIM_TESTS} DEPS a3d_sim opencv_imgproc opencv_imgcodecs)

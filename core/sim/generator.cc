@@ -19,6 +19,7 @@
 #include "core/eval/aoi_stats.h"
 #include "core/mesh/ply_io.h"
 #include "core/raycast/raycast_scene.h"
+#include "core/roi/roi_definitions.h"
 #include "core/scan/scan_text.h"
 #include "core/scan/tum_format.h"
 #include "core/sim/depth_model.h"
@@ -481,7 +482,12 @@ absl::Status WriteReferences(const Context& ctx) {
     A3D_RETURN_IF_ERROR(WriteImage(ctx.dir / "references" / (product + ".png"), ctx.scene.textures[first.texture]));
     index.push_back({{"product", product}, {"image", product + ".png"}, {"roi_ids", ids}});
   }
-  return WriteFileAtomically(ctx.dir / "references" / "references.json", json{{"references", index}}.dump(1) + "\n");
+  A3D_RETURN_IF_ERROR(
+      WriteFileAtomically(ctx.dir / "references" / "references.json", json{{"references", index}}.dump(1) + "\n"));
+  // What a lab would upload: one ROI per product (docs/rois.md).
+  A3D_ASSIGN_OR_RETURN(const std::vector<roi::RoiDefinition> definitions,
+                       roi::RoiDefinitionsFromReferences(ctx.dir / "references" / "references.json"));
+  return roi::WriteRoiDefinitionsJson(definitions, ctx.dir / "references" / "roi_definitions.json");
 }
 
 absl::Status PrepareStaging(const fs::path& out_dir, const GenerateOptions& options, fs::path* staging) {

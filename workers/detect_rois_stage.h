@@ -1,0 +1,35 @@
+#pragma once
+// Stage "detect-rois" (issue 8, docs/rois.md): the ROIs' reference images found in a scan's
+// HD video (or its colour frames when it has none) by core/roi/roi_detection.h: SIFT, ratio
+// test, RANSAC homography, polygon sanity, the look-alike contest and the temporal filter.
+// Writes
+//   detections.csv  frame_index,timestamp_ns,roi_id,part,score,inliers,polygon_px: the kept
+//                   detections (a3d-eval's roi2d/detections.csv)
+//   rejected.csv    the same columns plus reason (polygon, lookalike, temporal)
+//   report.json     frames, seconds, fps, detections and rejections per ROI and reason
+// and returns them as outputs "detections", "rejected" and "summary".
+//
+// Input folder: the scan. The definitions: the job's input file "definitions" (the server
+// passes the study's) or parameter `definitions` (roi_definitions.json, docs/rois.md).
+// Parameters (all optional besides the definitions): definitions, frame_stride (1),
+// ratio (0.8), min_inliers (12), ransac_threshold_px (5), max_instances_per_reference (6),
+// min_area_px (900), lookalike_iou (0.3), temporal_window_s (1.5),
+// temporal_max_corner_error (0.15), require_temporal_support (true), frame_max_features (6000).
+
+#include "absl/status/statusor.h"
+#include "core/roi/roi_detection.h"
+#include "workers/stage.h"
+
+namespace a3d::workers {
+
+struct DetectRoisParameters {
+  std::string definitions;  // parameter `definitions`, empty when not given
+  int frame_stride = 1;
+  roi::RoiDetectorOptions detector;
+};
+
+absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const nlohmann::json& parameters);
+
+absl::StatusOr<StageResult> RunDetectRois(const StageContext& context);
+
+}  // namespace a3d::workers
