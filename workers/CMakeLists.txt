@@ -22,7 +22,7 @@ target_link_libraries(a3d-worker PRIVATE a3d_worker_lib CLI11::CLI11 fmt::fmt)
 
 # Stages on small generated scans and recordings (scan_testing.cc writes the scan images).
 a3d_test(NAME worker_stages_test
-  SOURCES ingest_stage_test.cc fuse_mesh_stage_test.cc map_gaze_stage_test.cc study_saliency_stage_test.cc workers_testing.cc
+  SOURCES ingest_stage_test.cc fuse_mesh_stage_test.cc map_gaze_stage_test.cc study_saliency_stage_test.cc detect_rois_stage_test.cc workers_testing.cc
           ${PROJECT_SOURCE_DIR}/core/scan/scan_testing.cc
   DEPS a3d_worker_stages a3d_eval opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
 
