@@ -18,6 +18,12 @@ namespace a3d::roi {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
+// Reference keypoints closer than this (pixels of the scaled reference) are one place.
+constexpr float kSamePlacePx = 4.0f;
+// Look-alike contest: pixels where two references differ by at least this (summed over RGB)
+// decide, when there are enough of them in view.
+constexpr int kDifferingPixelLevels = 60;
+constexpr int kMinDifferingPixels = 20;
 
 cv::Mat ToCvRgb(const features::RgbImage& image) {
   return cv::Mat(image.height, image.width, CV_8UC3, const_cast<uint8_t*>(image.rgb.data()));
@@ -190,6 +196,14 @@ absl::Status RoiDetectorOptions::Validate() const {
     return absl::InvalidArgumentError("min_angle_deg must be in (0, 90) and max_angle_deg in (90, 180)");
   if (!(max_aspect_change >= 1)) return absl::InvalidArgumentError("max_aspect_change must be at least 1");
   if (!(lookalike_iou > 0 && lookalike_iou < 1)) return absl::InvalidArgumentError("lookalike_iou must be in (0, 1)");
+  if (simulated_tilts.empty() || simulated_tilts.front() != 1.0)
+    return absl::InvalidArgumentError("simulated_tilts must start with 1 (the reference as given)");
+  for (double t : simulated_tilts)
+    if (!(t >= 1 && t <= 8)) return absl::InvalidArgumentError(absl::StrCat("simulated_tilts must be in [1, 8], got ", t));
+  if (!(lookalike_min_relative_margin >= 0 && lookalike_min_relative_margin < 1))
+    return absl::InvalidArgumentError("lookalike_min_relative_margin must be in [0, 1)");
+  if (!(lookalike_min_margin >= 0 && lookalike_min_margin < 1))
+    return absl::InvalidArgumentError("lookalike_min_margin must be in [0, 1)");
   if (appearance_size_px < 16) return absl::InvalidArgumentError("appearance_size_px must be at least 16");
   if (!(temporal_window_s >= 0) || !std::isfinite(temporal_window_s)) return absl::InvalidArgumentError("temporal_window_s must be non-negative");
   if (!positive(temporal_max_corner_error)) return absl::InvalidArgumentError("temporal_max_corner_error must be positive");
@@ -247,6 +261,10 @@ struct RoiDetector::Impl {
   void FindInstances(int reference, std::vector<Match> matches, const features::FrameFeatures& frame,
                      int frame_width, int frame_height, std::vector<RoiDetection>* out) const;
   double Score(const RoiDetection& detection, const cv::Mat& frame_rgb) const;
+  void WarpIntoReference(const RoiDetection& detection, const cv::Mat& frame_rgb, cv::Mat* warped, cv::Mat* mask) const;
+  // +1 when a's reference explains the frame at the place better than b's, -1 when b's does,
+  // 0 when the colours cannot tell them apart.
+  int Contest(const RoiDetection& a, const RoiDetection& b, const cv::Mat& frame_rgb) const;
 };
 
 RoiDetector::RoiDetector(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -280,19 +298,36 @@ absl::StatusOr<std::unique_ptr<RoiDetector>> RoiDetector::Create(std::vector<Roi
                cv::Size(std::max(1, static_cast<int>(std::lround(prepared.rgb.cols * prepared.appearance_scale))),
                         std::max(1, static_cast<int>(std::lround(prepared.rgb.rows * prepared.appearance_scale)))),
                0, 0, cv::INTER_AREA);
-    absl::StatusOr<features::FrameFeatures> f =
-        features::ExtractSift(ToGray(prepared.rgb), nullptr, SiftFor(options.reference_max_features, options));
-    if (!f.ok()) return absl::InvalidArgumentError(absl::StrCat(what, ": ", f.status().message()));
-    if (f->keypoints.size() < static_cast<size_t>(options.min_inliers))
-      return absl::InvalidArgumentError(absl::StrCat(what, ": only ", f->keypoints.size(),
-                                                     " SIFT features, too few to find it (at least ", options.min_inliers,
-                                                     " needed); use an image with more texture"));
-    for (size_t k = 0; k < f->keypoints.size(); ++k) {
-      prepared.keypoints_px.push_back(f->keypoints[k].pixel);
-      impl->descriptor_reference.push_back(static_cast<int>(i));
-      impl->descriptor_keypoint.push_back(static_cast<int>(k));
+    // Affine simulation (as ASIFT): the reference also as seen from the side, compressed
+    // horizontally by each tilt, because shelves are scanned walking along them and SIFT
+    // alone stops matching beyond about 50 degrees.
+    const features::GrayImage gray = ToGray(prepared.rgb);
+    for (const double tilt : options.simulated_tilts) {
+      features::GrayImage view = gray;
+      if (tilt > 1) {
+        cv::Mat src(gray.height, gray.width, CV_8U, const_cast<uint8_t*>(gray.pixels.data())), blurred, squeezed;
+        cv::GaussianBlur(src, blurred, cv::Size(0, 0), 0.8 * std::sqrt(tilt * tilt - 1), 0.01);
+        cv::resize(blurred, squeezed, cv::Size(std::max(1, static_cast<int>(std::lround(gray.width / tilt))), gray.height),
+                   0, 0, cv::INTER_LINEAR);
+        view.width = squeezed.cols;
+        view.pixels.assign(squeezed.data, squeezed.data + squeezed.total());
+      }
+      const double x_scale = static_cast<double>(gray.width) / view.width;
+      absl::StatusOr<features::FrameFeatures> f =
+          features::ExtractSift(view, nullptr, SiftFor(options.reference_max_features, options));
+      if (!f.ok()) return absl::InvalidArgumentError(absl::StrCat(what, ": ", f.status().message()));
+      if (tilt == 1 && f->keypoints.size() < static_cast<size_t>(options.min_inliers))
+        return absl::InvalidArgumentError(absl::StrCat(what, ": only ", f->keypoints.size(),
+                                                       " SIFT features, too few to find it (at least ", options.min_inliers,
+                                                       " needed); use an image with more texture"));
+      for (size_t k = 0; k < f->keypoints.size(); ++k) {
+        const Eigen::Vector2f p = f->keypoints[k].pixel;
+        impl->descriptor_reference.push_back(static_cast<int>(i));
+        impl->descriptor_keypoint.push_back(static_cast<int>(prepared.keypoints_px.size()));
+        prepared.keypoints_px.emplace_back(static_cast<float>((p.x() + 0.5) * x_scale - 0.5), p.y());
+      }
+      descriptor_blocks.push_back(DescriptorsAsFloat(f->descriptors));
     }
-    descriptor_blocks.push_back(DescriptorsAsFloat(f->descriptors));
     impl->prepared.push_back(std::move(prepared));
   }
   cv::vconcat(descriptor_blocks, impl->index_descriptors);
@@ -316,6 +351,8 @@ std::vector<std::vector<Match>> RoiDetector::Impl::MatchPerReference(const featu
   for (int q = 0; q < query.rows; ++q) {
     // For each reference among the neighbours: its nearest and its second nearest (or, when
     // only one of its descriptors is among them, the k-th neighbour, a lower bound of it).
+    // The second nearest must be another place of the reference: the simulated tilts give
+    // the same place several descriptors.
     std::map<int, std::pair<int, double>> best;  // reference -> (index row, distance)
     std::map<int, double> second;
     for (int j = 0; j < k; ++j) {
@@ -323,10 +360,13 @@ std::vector<std::vector<Match>> RoiDetector::Impl::MatchPerReference(const featu
       if (row < 0) continue;
       const int r = descriptor_reference[row];
       const double d = dists.at<float>(q, j);
-      if (!best.count(r)) {
+      const auto b = best.find(r);
+      if (b == best.end()) {
         best[r] = {row, d};
       } else if (!second.count(r)) {
-        second[r] = d;
+        const std::vector<Eigen::Vector2f>& kp = prepared[r].keypoints_px;
+        if ((kp[descriptor_keypoint[row]] - kp[descriptor_keypoint[b->second.first]]).norm() > kSamePlacePx)
+          second[r] = d;
       }
     }
     const double kth = dists.at<float>(q, k - 1);
@@ -393,6 +433,73 @@ void RoiDetector::Impl::FindInstances(int reference, std::vector<Match> matches,
   }
 }
 
+void RoiDetector::Impl::WarpIntoReference(const RoiDetection& detection, const cv::Mat& frame_rgb, cv::Mat* warped,
+                                          cv::Mat* mask) const {
+  const PreparedReference& prepared = this->prepared[detection.reference_index];
+  const double s = prepared.appearance_scale;
+  Eigen::Matrix3d appearance_from_scaled;
+  appearance_from_scaled << s, 0, 0.5 * s - 0.5, 0, s, 0.5 * s - 0.5, 0, 0, 1;
+  const Eigen::Matrix3d frame_from_appearance =
+      detection.frame_from_reference * prepared.scaled_from_original.inverse() * appearance_from_scaled.inverse();
+  const cv::Size size(prepared.appearance_rgb.cols, prepared.appearance_rgb.rows);
+  cv::warpPerspective(frame_rgb, *warped, ToCv(frame_from_appearance), size, cv::INTER_AREA | cv::WARP_INVERSE_MAP,
+                      cv::BORDER_CONSTANT);
+  cv::Mat ones(frame_rgb.rows, frame_rgb.cols, CV_8U, cv::Scalar(255));
+  cv::warpPerspective(ones, *mask, ToCv(frame_from_appearance), size, cv::INTER_NEAREST | cv::WARP_INVERSE_MAP,
+                      cv::BORDER_CONSTANT, cv::Scalar(0));
+}
+
+int RoiDetector::Impl::Contest(const RoiDetection& a, const RoiDetection& b, const cv::Mat& frame_rgb) const {
+  const cv::Mat& ref_a = prepared[a.reference_index].appearance_rgb;
+  const cv::Mat& ref_b = prepared[b.reference_index].appearance_rgb;
+  if (ref_a.size() != ref_b.size()) {
+    // Different designs: the global agreement decides.
+    if (std::abs(a.score - b.score) < options.lookalike_min_margin) return 0;
+    return a.score > b.score ? 1 : -1;
+  }
+  // Same size (a look-alike derived from one design): the frame, warped by the better
+  // supported homography, is compared with both only where the two references differ, after
+  // one gain and offset each for the light.
+  cv::Mat warped, mask;
+  WarpIntoReference(a.inliers >= b.inliers ? a : b, frame_rgb, &warped, &mask);
+  auto fit = [&](const cv::Mat& ref, double* gain, double* offset) {
+    double n = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
+    for (int y = 0; y < ref.rows; ++y)
+      for (int x = 0; x < ref.cols; ++x) {
+        if (mask.at<uint8_t>(y, x) < 255) continue;
+        for (int c = 0; c < 3; ++c) {
+          const double u = ref.at<cv::Vec3b>(y, x)[c], v = warped.at<cv::Vec3b>(y, x)[c];
+          n += 1; sx += u; sy += v; sxx += u * u; sxy += u * v;
+        }
+      }
+    const double var = sxx - sx * sx / std::max(n, 1.0);
+    *gain = var > 1e-9 ? (sxy - sx * sy / n) / var : 1.0;
+    *offset = n > 0 ? (sy - *gain * sx) / n : 0.0;
+  };
+  double gain_a, offset_a, gain_b, offset_b;
+  fit(ref_a, &gain_a, &offset_a);
+  fit(ref_b, &gain_b, &offset_b);
+  double error_a = 0, error_b = 0;
+  int differing = 0;
+  for (int y = 0; y < ref_a.rows; ++y)
+    for (int x = 0; x < ref_a.cols; ++x) {
+      if (mask.at<uint8_t>(y, x) < 255) continue;
+      const cv::Vec3b pa = ref_a.at<cv::Vec3b>(y, x), pb = ref_b.at<cv::Vec3b>(y, x), pw = warped.at<cv::Vec3b>(y, x);
+      int difference = 0;
+      for (int c = 0; c < 3; ++c) difference += std::abs(pa[c] - pb[c]);
+      if (difference < kDifferingPixelLevels) continue;
+      ++differing;
+      for (int c = 0; c < 3; ++c) {
+        error_a += std::abs(gain_a * pa[c] + offset_a - pw[c]);
+        error_b += std::abs(gain_b * pb[c] + offset_b - pw[c]);
+      }
+    }
+  if (differing < kMinDifferingPixels) return 0;  // what tells them apart is not in view
+  if (error_a < (1 - options.lookalike_min_relative_margin) * error_b) return 1;
+  if (error_b < (1 - options.lookalike_min_relative_margin) * error_a) return -1;
+  return 0;
+}
+
 double RoiDetector::Impl::Score(const RoiDetection& detection, const cv::Mat& frame_rgb) const {
   const PreparedReference& prepared = this->prepared[detection.reference_index];
   // appearance px -> original reference px -> frame px.
@@ -440,21 +547,36 @@ absl::StatusOr<FrameDetections> RoiDetector::Detect(const features::RgbImage& fr
   for (size_t i = 0; i < out.detections.size(); ++i) {
     if (out.detections[i].rejection == RejectionReason::kNone) order.push_back(i);
   }
+  // Best supported first; a candidate overlapping a kept one of another reference contests
+  // the place, and the winner keeps it.
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
     const RoiDetection &da = out.detections[a], &db = out.detections[b];
-    return da.score != db.score ? da.score > db.score : da.inliers > db.inliers;
+    return da.inliers != db.inliers ? da.inliers > db.inliers : da.score > db.score;
   });
   std::vector<size_t> kept;
+  std::vector<bool> undecided(out.detections.size(), false);
   for (size_t i : order) {
     RoiDetection& d = out.detections[i];
-    for (size_t k : kept) {
-      const RoiDetection& winner = out.detections[k];
-      if (ConvexIou(d.polygon_px, winner.polygon_px) > impl.options.lookalike_iou) {
+    for (size_t& k : kept) {
+      RoiDetection& holder = out.detections[k];
+      if (ConvexIou(d.polygon_px, holder.polygon_px) <= impl.options.lookalike_iou) continue;
+      const int verdict = d.roi_id == holder.roi_id && d.part == holder.part ? 1 : impl.Contest(holder, d, rgb);
+      if (verdict < 0) {
+        holder.rejection = RejectionReason::kLookalike;
+        undecided[i] = undecided[k];
+        k = i;  // d holds the place now
+      } else {
         d.rejection = RejectionReason::kLookalike;
-        break;
+        // Colours that cannot tell the two apart (what differs is out of view or occluded):
+        // neither is reported rather than a guess.
+        if (verdict == 0) undecided[k] = true;
       }
+      break;
     }
-    if (d.rejection == RejectionReason::kNone) kept.push_back(i);
+    if (d.rejection == RejectionReason::kNone && std::find(kept.begin(), kept.end(), i) == kept.end()) kept.push_back(i);
+  }
+  for (size_t k : kept) {
+    if (undecided[k]) out.detections[k].rejection = RejectionReason::kLookalike;
   }
   return out;
 }

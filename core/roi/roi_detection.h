@@ -41,6 +41,10 @@ struct RoiDetectorOptions {
   int reference_size_px = 480;
   int reference_max_features = 1000;
   int frame_max_features = 6000;
+  // Affine simulation (ASIFT's idea, horizontal only): the reference's features are also taken
+  // from copies compressed horizontally by these factors (tilt t = a view 1/cos(t) off the
+  // normal: 2 = 60 deg, 3.5 = 73 deg), as a package looks from along the aisle. The first must be 1.
+  std::vector<double> simulated_tilts = {1.0, 2.0, 3.5};
   double contrast_threshold = 0.03;
   // Matching: the k nearest reference descriptors of each frame descriptor (one FLANN index
   // for all references); for each reference among them the ratio test compares its nearest
@@ -61,10 +65,16 @@ struct RoiDetectorOptions {
   double max_angle_deg = 145;
   double max_aspect_change = 4.0;  // (width/height in the frame) / (in the reference), or inverse
   // Look-alikes: detections of different references whose polygons overlap by more than this
-  // IoU compete; each is scored by how well the frame, warped into the reference, matches
-  // the reference's colours (one gain and offset for all channels, so a shifted hue is not
-  // explained away), and only the best stays.
+  // IoU compete (see lookalike_min_relative_margin); the colours are compared with one gain
+  // and offset for all channels, so a shifted hue is not explained away; only the winner stays.
   double lookalike_iou = 0.3;
+  // References of the same size (a look-alike made from one design) are compared on the
+  // pixels where they differ: the frame's error against one must be this share below the
+  // other's; references of different sizes by the global agreement (score), which must differ
+  // by lookalike_min_margin. Otherwise the colours cannot tell them apart (what differs is out
+  // of view) and neither is kept.
+  double lookalike_min_relative_margin = 0.1;
+  double lookalike_min_margin = 0.003;
   int appearance_size_px = 96;
   // Temporal filter (the paper's): the same ROI part detected in a frame within
   // temporal_window_s must be where the frame-to-frame motion of that image region puts it,
