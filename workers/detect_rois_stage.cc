@@ -174,6 +174,7 @@ absl::StatusOr<StageResult> RunDetectRois(const StageContext& context) {
   json per_roi = json::object();
   for (const auto& [id, counts] : tables.per_roi) per_roi[std::to_string(id)] = counts;
   json warnings = json::array();
+  for (const std::string& skipped : detector->skipped_references()) warnings.push_back(absl::StrCat("left out: ", skipped));
   if (tables.kept_count == 0)
     warnings.push_back("no ROI was detected in any frame: is this the scan of the place the definitions show?");
   const json report = {
@@ -183,6 +184,7 @@ absl::StatusOr<StageResult> RunDetectRois(const StageContext& context) {
       {"frame_stride", parameters.frame_stride},
       {"rois_defined", definitions.size()},
       {"references", detector->references().size()},
+      {"references_left_out", detector->skipped_references().size()},
       {"detections", tables.kept_count},
       {"rejected", tables.rejected_by_reason},
       {"per_roi", per_roi},

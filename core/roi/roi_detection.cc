@@ -256,6 +256,7 @@ struct RoiDetector::Impl {
   std::vector<int> descriptor_reference;  // reference of each index row
   std::vector<int> descriptor_keypoint;   // keypoint within its reference
   std::unique_ptr<cv::flann::Index> index;
+  std::vector<std::string> skipped;
 
   std::vector<std::vector<Match>> MatchPerReference(const features::FrameFeatures& frame) const;
   void FindInstances(int reference, std::vector<Match> matches, const features::FrameFeatures& frame,
@@ -271,6 +272,7 @@ RoiDetector::RoiDetector(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 RoiDetector::~RoiDetector() = default;
 const std::vector<RoiReference>& RoiDetector::references() const { return impl_->references; }
 const RoiDetectorOptions& RoiDetector::options() const { return impl_->options; }
+const std::vector<std::string>& RoiDetector::skipped_references() const { return impl_->skipped; }
 
 absl::StatusOr<std::unique_ptr<RoiDetector>> RoiDetector::Create(std::vector<RoiReference> references,
                                                                  const RoiDetectorOptions& options) {
@@ -316,10 +318,14 @@ absl::StatusOr<std::unique_ptr<RoiDetector>> RoiDetector::Create(std::vector<Roi
       absl::StatusOr<features::FrameFeatures> f =
           features::ExtractSift(view, nullptr, SiftFor(options.reference_max_features, options));
       if (!f.ok()) return absl::InvalidArgumentError(absl::StrCat(what, ": ", f.status().message()));
-      if (tilt == 1 && f->keypoints.size() < static_cast<size_t>(options.min_inliers))
-        return absl::InvalidArgumentError(absl::StrCat(what, ": only ", f->keypoints.size(),
-                                                       " SIFT features, too few to find it (at least ", options.min_inliers,
-                                                       " needed); use an image with more texture"));
+      if (tilt == 1 && f->keypoints.size() < static_cast<size_t>(options.min_inliers)) {
+        const std::string problem = absl::StrCat(what, ": only ", f->keypoints.size(),
+                                                 " SIFT features, too few to find it (at least ", options.min_inliers,
+                                                 " needed); use an image with more texture");
+        if (!options.skip_featureless_references) return absl::InvalidArgumentError(problem);
+        impl->skipped.push_back(problem);  // kept in the list, never matched
+        break;
+      }
       for (size_t k = 0; k < f->keypoints.size(); ++k) {
         const Eigen::Vector2f p = f->keypoints[k].pixel;
         impl->descriptor_reference.push_back(static_cast<int>(i));
@@ -330,6 +336,9 @@ absl::StatusOr<std::unique_ptr<RoiDetector>> RoiDetector::Create(std::vector<Roi
     }
     impl->prepared.push_back(std::move(prepared));
   }
+  if (descriptor_blocks.empty())
+    return absl::InvalidArgumentError(absl::StrCat("no reference image has enough SIFT features to be found: ",
+                                                   impl->skipped.front()));
   cv::vconcat(descriptor_blocks, impl->index_descriptors);
   try {
     impl->index = std::make_unique<cv::flann::Index>(impl->index_descriptors, cv::flann::KDTreeIndexParams(4));

@@ -85,6 +85,10 @@ struct RoiDetectorOptions {
   double temporal_window_s = 1.5;
   double temporal_max_corner_error = 0.15;
   bool require_temporal_support = true;
+  // A reference with too few SIFT features to be found (a plain colour, a soft gradient) is
+  // left out and named in skipped_references() instead of failing the whole detector (its
+  // ROI can still be drawn by hand). At least one reference must remain.
+  bool skip_featureless_references = true;
 
   absl::Status Validate() const;
 };
@@ -134,6 +138,8 @@ class RoiDetector {
 
   const std::vector<RoiReference>& references() const;
   const RoiDetectorOptions& options() const;
+  // Why each left-out reference was left out (skip_featureless_references).
+  const std::vector<std::string>& skipped_references() const;
 
  private:
   struct Impl;

@@ -248,10 +248,18 @@ TEST(RoiTemporalFilterTest, AnUnconfirmedDetectionStaysOnlyWithoutNeighbourFrame
 
 TEST(RoiDetectorTest, BadReferencesAreRefusedByName) {
   const cv::Mat flat(240, 320, CV_8UC3, cv::Scalar(128, 128, 128));
-  auto featureless = RoiDetector::Create({Reference(1, flat, "blank label")}, {});
+  RoiDetectorOptions strict;
+  strict.skip_featureless_references = false;
+  auto featureless = RoiDetector::Create({Reference(1, flat, "blank label"), Reference(2, MakeReference(1), "a")}, strict);
   ASSERT_FALSE(featureless.ok());
   EXPECT_EQ(featureless.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(featureless.status().message(), ::testing::HasSubstr("blank label"));
+  // By default it is left out and named, and the others are searched for.
+  auto lenient = RoiDetector::Create({Reference(1, flat, "blank label"), Reference(2, MakeReference(1), "a")}, {});
+  ASSERT_TRUE(lenient.ok()) << lenient.status();
+  ASSERT_EQ((*lenient)->skipped_references().size(), 1u);
+  EXPECT_THAT((*lenient)->skipped_references()[0], ::testing::HasSubstr("blank label"));
+  EXPECT_FALSE(RoiDetector::Create({Reference(1, flat, "blank label")}, {}).ok());
   auto twice = RoiDetector::Create({Reference(1, MakeReference(1), "a"), Reference(1, MakeReference(2), "b")}, {});
   ASSERT_FALSE(twice.ok());
   EXPECT_THAT(twice.status().message(), ::testing::HasSubstr("ROI 1, part 0"));
