@@ -51,3 +51,11 @@ if(TARGET a3d_fusion)
   target_link_libraries(fusion_bench PRIVATE a3d_fusion a3d_eval a3d_raycast a3d_scan CLI11::CLI11
                         nlohmann_json::nlohmann_json)
 endif()
+
+# detect-rois' detector on a scan's HD video (issue 8): ms per frame, fps, index build.
+# build/bench/roi_detection_bench --scan DIR --definitions FILE [--frames N] [--no-tilts]; JSON.
+if(TARGET a3d_roi_detection)
+  add_executable(roi_detection_bench roi_detection_bench.cc)
+  target_link_libraries(roi_detection_bench PRIVATE a3d_roi_detection a3d_roi_definitions a3d_scan CLI11::CLI11
+                        nlohmann_json::nlohmann_json)
+endif()
