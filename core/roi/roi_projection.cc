@@ -1,0 +1,345 @@
+#include "core/roi/roi_projection.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "absl/container/flat_hash_map.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "core/roi/roi_regions.h"
+#include "core/util/status.h"
+
+namespace a3d::roi {
+namespace {
+
+// Faces are projected in blocks of this many columns (one matrix product each), so the
+// camera-frame points of a 6 M face mesh never need their own 72 MB buffer.
+constexpr int kFacesPerBlock = 1 << 16;
+
+struct Votes {
+  int32_t in = 0;
+  int32_t out = 0;
+};
+
+struct Box2d {
+  Eigen::Vector2d min = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity());
+  Eigen::Vector2d max = Eigen::Vector2d::Constant(-std::numeric_limits<double>::infinity());
+  void Extend(const Eigen::Vector2d& p) {
+    min = min.cwiseMin(p);
+    max = max.cwiseMax(p);
+  }
+  bool Contains(const Eigen::Vector2d& p) const { return (p.array() >= min.array()).all() && (p.array() <= max.array()).all(); }
+  bool empty() const { return (min.array() > max.array()).any(); }
+};
+
+// One ROI in one view: its polygons and their margin boxes.
+struct ViewRoi {
+  int roi_id = 0;
+  std::vector<const std::vector<Eigen::Vector2d>*> polygons;
+  std::vector<Box2d> margins;
+  bool Inside(const Eigen::Vector2d& p) const {
+    return std::any_of(polygons.begin(), polygons.end(), [&](const auto* polygon) { return PointInPolygon(*polygon, p); });
+  }
+  bool InMargin(const Eigen::Vector2d& p) const {
+    return std::any_of(margins.begin(), margins.end(), [&](const Box2d& box) { return box.Contains(p); });
+  }
+};
+
+struct Candidate {
+  int face = 0;
+  Eigen::Vector2d pixel;
+};
+
+absl::Status CheckRange(const char* name, double value, double low, double high) {
+  if (std::isfinite(value) && value >= low && value <= high) return absl::OkStatus();
+  return absl::InvalidArgumentError(absl::StrFormat("RoiProjectionOptions.%s must be in [%g, %g], got %g", name, low,
+                                                    high, value));
+}
+
+absl::Status ValidateView(const RoiView& view) {
+  const std::string name = view.name.empty() ? "view" : view.name;
+  if (absl::Status status = view.camera.Validate(); !status.ok()) return Annotate(status, absl::StrCat(name, ": camera"));
+  const Rigid3d& pose = view.world_from_camera;
+  if (!pose.rotation.coeffs().allFinite() || !pose.translation.allFinite()) {
+    return absl::InvalidArgumentError(absl::StrCat(name, ": world_from_camera is not finite"));
+  }
+  if (std::abs(pose.rotation.norm() - 1.0) > 1e-6) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(name, ": world_from_camera's quaternion is not unit (norm ", pose.rotation.norm(), ")"));
+  }
+  for (size_t i = 0; i < view.polygons.size(); ++i) {
+    const ViewPolygon& polygon = view.polygons[i];
+    if (polygon.roi_id <= 0) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(name, ": polygon ", i, ": roi_id must be a positive ROI id, got ", polygon.roi_id));
+    }
+    if (polygon.polygon_px.size() < 3) {
+      return absl::InvalidArgumentError(absl::StrCat(name, ": polygon ", i, " (roi ", polygon.roi_id,
+                                                     ") has ", polygon.polygon_px.size(),
+                                                     " vertices, a polygon needs at least 3"));
+    }
+    for (const Eigen::Vector2d& p : polygon.polygon_px) {
+      if (!p.allFinite()) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(name, ": polygon ", i, " (roi ", polygon.roi_id, ") has a non-finite vertex"));
+      }
+    }
+  }
+  return absl::OkStatus();
+}
+
+// The view's ROIs (polygons grouped by id) with their margin boxes.
+std::vector<ViewRoi> GroupByRoi(const RoiView& view, double margin_fraction) {
+  std::vector<ViewRoi> rois;
+  for (const ViewPolygon& polygon : view.polygons) {
+    auto it = std::find_if(rois.begin(), rois.end(), [&](const ViewRoi& r) { return r.roi_id == polygon.roi_id; });
+    if (it == rois.end()) {
+      rois.push_back({polygon.roi_id, {}, {}});
+      it = rois.end() - 1;
+    }
+    Box2d box;
+    for (const Eigen::Vector2d& p : polygon.polygon_px) box.Extend(p);
+    const Eigen::Vector2d grow = margin_fraction * (box.max - box.min);
+    box.min -= grow;
+    box.max += grow;
+    it->polygons.push_back(&polygon.polygon_px);
+    it->margins.push_back(box);
+  }
+  return rois;
+}
+
+}  // namespace
+
+absl::Status RoiProjectionOptions::Validate() const {
+  if (min_in_votes < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("RoiProjectionOptions.min_in_votes must be at least 1, got ", min_in_votes));
+  }
+  A3D_RETURN_IF_ERROR(CheckRange("vote_threshold", vote_threshold, 0, 1));
+  A3D_RETURN_IF_ERROR(CheckRange("margin_fraction", margin_fraction, 0, 10));
+  A3D_RETURN_IF_ERROR(CheckRange("occlusion_tolerance_m", occlusion_tolerance_m, 0, 10));
+  A3D_RETURN_IF_ERROR(CheckRange("max_distance_m", max_distance_m, 0, 1e6));
+  if (min_component_faces < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("RoiProjectionOptions.min_component_faces must be at least 0, got ", min_component_faces));
+  }
+  return CheckRange("min_component_area_m2", min_component_area_m2, 0, 1e6);
+}
+
+struct RoiProjector::Impl {
+  const TriangleMesh* mesh = nullptr;
+  RoiProjectionOptions options;
+  std::unique_ptr<RaycastScene> scene;
+  Eigen::Matrix3Xf centroids;                                   // 3 x faces, world
+  std::map<int, absl::flat_hash_map<int, Votes>> votes;         // roi -> face -> votes
+  RoiProjectionStats stats;
+
+  std::vector<Candidate> FacesNearPolygons(const RoiView& view, const std::vector<ViewRoi>& rois);
+  std::vector<Candidate> VisibleFaces(const RoiView& view, const std::vector<Candidate>& candidates);
+  void Vote(const std::vector<ViewRoi>& rois, const std::vector<Candidate>& visible);
+  std::vector<int> LabelsFromVotes(RoiProjectionStats* stats) const;
+  void DropSmallComponents(std::vector<int>* face_roi, RoiProjectionStats* stats) const;
+};
+
+// Every face centroid into the view: one matrix product per block of faces, then the
+// projection (inline for pinhole, the camera model's otherwise), the image bounds and the
+// union of the margin boxes as cheap filters before any per-polygon test.
+std::vector<Candidate> RoiProjector::Impl::FacesNearPolygons(const RoiView& view, const std::vector<ViewRoi>& rois) {
+  Box2d any_margin;
+  for (const ViewRoi& roi : rois) {
+    for (const Box2d& box : roi.margins) {
+      any_margin.Extend(box.min);
+      any_margin.Extend(box.max);
+    }
+  }
+  const Camera& camera = view.camera;
+  const bool pinhole = camera.model == CameraModelType::kPinhole;
+  const Rigid3d camera_from_world = view.world_from_camera.Inverse();
+  const Eigen::Matrix3f rotation = camera_from_world.rotation.toRotationMatrix().cast<float>();
+  const Eigen::Vector3f translation = camera_from_world.translation.cast<float>();
+  const float max_distance2 = options.max_distance_m > 0 ? static_cast<float>(options.max_distance_m * options.max_distance_m)
+                                                         : std::numeric_limits<float>::infinity();
+  std::vector<Candidate> candidates;
+  Eigen::Matrix3Xf p_camera;
+  const int num_faces = static_cast<int>(centroids.cols());
+  for (int first = 0; first < num_faces; first += kFacesPerBlock) {
+    const int n = std::min(kFacesPerBlock, num_faces - first);
+    p_camera.noalias() = rotation * centroids.middleCols(first, n);
+    p_camera.colwise() += translation;
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector3f p = p_camera.col(i);
+      if ((pinhole && p.z() <= 1e-6f) || p.squaredNorm() > max_distance2) continue;
+      Eigen::Vector2d pixel;
+      if (pinhole) {
+        pixel = {camera.fx * p.x() / p.z() + camera.cx, camera.fy * p.y() / p.z() + camera.cy};
+      } else {
+        const std::optional<Eigen::Vector2d> projected = camera.Project(p.cast<double>());
+        if (!projected) continue;
+        pixel = *projected;
+      }
+      if (!camera.IsInImage(pixel)) continue;
+      ++stats.faces_in_view;
+      if (!any_margin.Contains(pixel)) continue;
+      if (std::any_of(rois.begin(), rois.end(), [&](const ViewRoi& roi) { return roi.InMargin(pixel); })) {
+        candidates.push_back({first + i, pixel});
+      }
+    }
+  }
+  return candidates;
+}
+
+// The candidates the camera sees: the ray toward the centroid first hits the face itself,
+// or something no nearer than occlusion_tolerance_m before the centroid (a neighbour at the
+// same depth, a grazing miss).
+std::vector<Candidate> RoiProjector::Impl::VisibleFaces(const RoiView& view, const std::vector<Candidate>& candidates) {
+  const Eigen::Vector3f origin = view.world_from_camera.translation.cast<float>();
+  std::vector<Eigen::Vector3f> origins(candidates.size(), origin), directions;
+  directions.reserve(candidates.size());
+  for (const Candidate& candidate : candidates) directions.push_back(centroids.col(candidate.face) - origin);
+  std::vector<RayHit> hits;
+  scene->CastBatch(origins, directions, &hits);
+  stats.rays_cast += static_cast<int64_t>(candidates.size());
+  std::vector<Candidate> visible;
+  const float tolerance = static_cast<float>(options.occlusion_tolerance_m);
+  for (size_t i = 0; i < candidates.size(); ++i) {
+    const RayHit& hit = hits[i];
+    if (!hit.hit() || hit.face_id == candidates[i].face || hit.distance_m >= directions[i].norm() - tolerance) {
+      visible.push_back(candidates[i]);
+    }
+  }
+  stats.faces_visible += static_cast<int64_t>(visible.size());
+  return visible;
+}
+
+// At most one vote per face, ROI and view: "in" inside any of the ROI's polygons, else "out"
+// inside any of their margin boxes.
+void RoiProjector::Impl::Vote(const std::vector<ViewRoi>& rois, const std::vector<Candidate>& visible) {
+  for (const ViewRoi& roi : rois) {
+    absl::flat_hash_map<int, Votes>& roi_votes = votes[roi.roi_id];
+    for (const Candidate& candidate : visible) {
+      if (roi.Inside(candidate.pixel)) {
+        ++roi_votes[candidate.face].in;
+      } else if (roi.InMargin(candidate.pixel)) {
+        ++roi_votes[candidate.face].out;
+      }
+    }
+  }
+}
+
+RoiProjector::RoiProjector(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+RoiProjector::~RoiProjector() = default;
+
+absl::StatusOr<std::unique_ptr<RoiProjector>> RoiProjector::Create(const TriangleMesh& mesh,
+                                                                  const RoiProjectionOptions& options) {
+  A3D_RETURN_IF_ERROR(options.Validate());
+  A3D_RETURN_IF_ERROR(ValidateMesh(mesh));
+  auto impl = std::make_unique<Impl>();
+  impl->mesh = &mesh;
+  impl->options = options;
+  A3D_ASSIGN_OR_RETURN(impl->scene, RaycastScene::Create(mesh));
+  impl->centroids.resize(3, static_cast<Eigen::Index>(mesh.faces.size()));
+  for (int face = 0; face < static_cast<int>(mesh.faces.size()); ++face) {
+    impl->centroids.col(face) = FaceCentroid(mesh, face).cast<float>();
+  }
+  return std::unique_ptr<RoiProjector>(new RoiProjector(std::move(impl)));
+}
+
+absl::Status RoiProjector::AddView(const RoiView& view) {
+  A3D_RETURN_IF_ERROR(ValidateView(view));
+  ++impl_->stats.views;
+  impl_->stats.polygons += static_cast<int>(view.polygons.size());
+  if (view.polygons.empty()) return absl::OkStatus();
+  const std::vector<ViewRoi> rois = GroupByRoi(view, impl_->options.margin_fraction);
+  for (const ViewRoi& roi : rois) {
+    RoiVoteStats& roi_stats = impl_->stats.per_roi[roi.roi_id];
+    ++roi_stats.views;
+    roi_stats.polygons += static_cast<int>(roi.polygons.size());
+  }
+  const std::vector<Candidate> candidates = impl_->FacesNearPolygons(view, rois);
+  if (candidates.empty()) return absl::OkStatus();
+  impl_->Vote(rois, impl_->VisibleFaces(view, candidates));
+  return absl::OkStatus();
+}
+
+// Accepted faces (enough in-votes, a high enough share); a face accepted by several ROIs goes
+// to the one with most in-votes (then the higher share, then the lower id).
+std::vector<int> RoiProjector::Impl::LabelsFromVotes(RoiProjectionStats* stats) const {
+  struct Claim {
+    int roi_id = -1;
+    int32_t in = 0;
+    double share = 0;
+  };
+  absl::flat_hash_map<int, Claim> claims;
+  std::vector<uint8_t> voted(mesh->faces.size(), 0);
+  for (const auto& [roi_id, roi_votes] : votes) {
+    RoiVoteStats& roi_stats = stats->per_roi[roi_id];
+    for (const auto& [face, v] : roi_votes) {
+      voted[face] = 1;
+      roi_stats.faces_in_voted += v.in > 0;
+      roi_stats.faces_out_voted += v.out > 0;
+      roi_stats.in_votes += v.in;
+      roi_stats.out_votes += v.out;
+      const double share = static_cast<double>(v.in) / (v.in + v.out);
+      if (v.in < options.min_in_votes || share < options.vote_threshold) continue;
+      ++roi_stats.faces_accepted;
+      Claim& claim = claims[face];
+      const bool better = claim.roi_id < 0 || v.in > claim.in || (v.in == claim.in && share > claim.share);
+      if (claim.roi_id >= 0) ++stats->per_roi[better ? claim.roi_id : roi_id].faces_lost_to_other_rois;
+      if (better) claim = {roi_id, v.in, share};
+    }
+  }
+  stats->faces_voted = std::count(voted.begin(), voted.end(), 1);
+  std::vector<int> face_roi(mesh->faces.size(), -1);
+  for (const auto& [face, claim] : claims) face_roi[face] = claim.roi_id;
+  return face_roi;
+}
+
+void RoiProjector::Impl::DropSmallComponents(std::vector<int>* face_roi, RoiProjectionStats* stats) const {
+  if (options.min_component_faces <= 0 && options.min_component_area_m2 <= 0) return;
+  std::map<int, std::vector<int>> faces_by_roi;
+  for (int face = 0; face < static_cast<int>(face_roi->size()); ++face) {
+    if ((*face_roi)[face] >= 0) faces_by_roi[(*face_roi)[face]].push_back(face);
+  }
+  for (const auto& [roi_id, faces] : faces_by_roi) {
+    for (const std::vector<int>& component : ConnectedComponents(*mesh, faces)) {
+      if (static_cast<int>(component.size()) >= options.min_component_faces &&
+          FacesArea(*mesh, component) >= options.min_component_area_m2) {
+        continue;
+      }
+      for (const int face : component) (*face_roi)[face] = -1;
+      stats->per_roi[roi_id].faces_in_dropped_components += static_cast<int64_t>(component.size());
+    }
+  }
+}
+
+absl::StatusOr<RoiProjectionResult> RoiProjector::Finish(const std::vector<ManualRoi3d>& manual) const {
+  std::vector<std::vector<int>> manual_faces;
+  for (const ManualRoi3d& roi : manual) {
+    A3D_ASSIGN_OR_RETURN(std::vector<int> faces, FacesOfManualRoi(*impl_->mesh, roi));
+    manual_faces.push_back(std::move(faces));
+  }
+  // The votes stay as they are (more views may follow); the statistics are a copy.
+  RoiProjectionResult result;
+  RoiProjectionStats stats = impl_->stats;
+  result.face_roi = impl_->LabelsFromVotes(&stats);
+  impl_->DropSmallComponents(&result.face_roi, &stats);
+  for (const int roi_id : result.face_roi) {
+    if (roi_id >= 0) ++stats.per_roi[roi_id].faces_automatic;
+  }
+  std::vector<uint8_t> manual_cover(result.face_roi.size(), 0);
+  for (size_t i = 0; i < manual.size(); ++i) {
+    stats.per_roi[manual[i].roi_id];  // listed even when it covers no face
+    for (const int face : manual_faces[i]) {
+      result.face_roi[face] = manual[i].roi_id;
+      manual_cover[face] = 1;
+    }
+  }
+  for (size_t face = 0; face < result.face_roi.size(); ++face) {
+    if (manual_cover[face]) ++stats.per_roi[result.face_roi[face]].faces_manual;
+  }
+  result.rois = SummarizeRois(*impl_->mesh, result.face_roi);
+  result.stats = std::move(stats);
+  return result;
+}
+
+}  // namespace a3d::roi
