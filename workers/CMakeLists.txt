@@ -4,10 +4,12 @@
 #   a3d_worker_lib     the lease loop (gRPC), so tests can run it in-process
 add_library(a3d_worker_stages STATIC
   stage.cc ingest_stage.cc build_model_stage.cc fuse_mesh_stage.cc ingest_scan.cc ingest_recording.cc thumbnails.cc
-  localize_recording_stage.cc map_gaze_stage.cc study_saliency_stage.cc gaze_tables.cc pipeline.cc)
+  localize_recording_stage.cc map_gaze_stage.cc project_rois_stage.cc roi_files.cc study_saliency_stage.cc gaze_tables.cc
+  pipeline.cc)
 target_include_directories(a3d_worker_stages PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(a3d_worker_stages
-  PUBLIC a3d_importers a3d_scan a3d_capture a3d_slam a3d_localization a3d_gaze a3d_fusion a3d_util
+  PUBLIC a3d_importers a3d_scan a3d_capture a3d_slam a3d_localization a3d_gaze a3d_fusion a3d_eval a3d_roi_projection
+         a3d_util
          nlohmann_json::nlohmann_json
   PRIVATE opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
 target_compile_options(a3d_worker_stages PRIVATE -Wall -Wextra -Wno-unused-parameter)
@@ -22,7 +24,8 @@ target_link_libraries(a3d-worker PRIVATE a3d_worker_lib CLI11::CLI11 fmt::fmt)
 
 # Stages on small generated scans and recordings (scan_testing.cc writes the scan images).
 a3d_test(NAME worker_stages_test
-  SOURCES ingest_stage_test.cc fuse_mesh_stage_test.cc map_gaze_stage_test.cc study_saliency_stage_test.cc workers_testing.cc
+  SOURCES ingest_stage_test.cc fuse_mesh_stage_test.cc map_gaze_stage_test.cc project_rois_stage_test.cc
+          study_saliency_stage_test.cc workers_testing.cc
           ${PROJECT_SOURCE_DIR}/core/scan/scan_testing.cc
   DEPS a3d_worker_stages a3d_eval opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
 

@@ -237,8 +237,8 @@ TEST(Ingest, CancelStopsTheStage) {
 }
 
 TEST(Stages, RegistryAndUnknownStage) {
-  EXPECT_THAT(StageNames(), ElementsAre("ingest", "build-model", "fuse-mesh", "localize-recording", "map-gaze",
-                                       "study-saliency"));
+  EXPECT_THAT(StageNames(), ElementsAre("ingest", "build-model", "fuse-mesh", "project-rois", "localize-recording",
+                                       "map-gaze", "study-saliency"));
   testing::TempDir dir;
   fs::create_directories(dir / "in");
   StageContext context;

@@ -11,6 +11,7 @@
 #include "workers/ingest_stage.h"
 #include "workers/localize_recording_stage.h"
 #include "workers/map_gaze_stage.h"
+#include "workers/project_rois_stage.h"
 #include "workers/study_saliency_stage.h"
 
 namespace a3d::workers {
@@ -24,6 +25,10 @@ const std::vector<StageInfo>& Stages() {
        RunBuildModel},
       {"fuse-mesh", "dense textured mesh of a scan: block TSDF fusion with the model's poses, marching cubes; PLY + glTF",
        RunFuseMesh},
+      {"project-rois",
+       "2D ROI polygons of a scan's frames voted onto the mesh faces (visibility by ray casting), manual 3D ROIs: "
+       "per-face ROI labels, ROI areas and components, the labelled mesh",
+       RunProjectRois},
       {"localize-recording",
        "every scene frame of an ETG recording localized in the model: TUM trajectory, per-frame status, report",
        RunLocalizeRecording},
