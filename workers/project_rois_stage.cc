@@ -248,6 +248,7 @@ json OptionsJson(const ProjectRoisParameters& p) {
           {"vote_threshold", o.vote_threshold},
           {"margin_fraction", o.margin_fraction},
           {"occlusion_tolerance_m", o.occlusion_tolerance_m},
+          {"max_view_angle_deg", o.max_view_angle_deg},
           {"max_distance_m", o.max_distance_m},
           {"min_component_faces", o.min_component_faces},
           {"min_component_area_m2", o.min_component_area_m2},
@@ -272,7 +273,7 @@ absl::Status WriteLabels(const TriangleMesh& mesh, const std::vector<int>& face_
 absl::StatusOr<ProjectRoisParameters> ProjectRoisParametersFrom(const json& p) {
   A3D_RETURN_IF_ERROR(CheckParameterKeys(
       p, {"mesh", "trajectory", "polygons", "rois3d", "definitions", "source", "max_pose_gap_ms", "min_in_votes",
-          "vote_threshold", "margin_fraction", "occlusion_tolerance_m", "max_distance_m", "min_component_faces",
+          "vote_threshold", "margin_fraction", "occlusion_tolerance_m", "max_view_angle_deg", "max_distance_m", "min_component_faces",
           "min_component_area_m2"}));
   ProjectRoisParameters out;
   for (auto [key, field] : {std::pair{"mesh", &out.mesh}, std::pair{"trajectory", &out.trajectory},
@@ -292,6 +293,7 @@ absl::StatusOr<ProjectRoisParameters> ProjectRoisParametersFrom(const json& p) {
   A3D_ASSIGN_OR_RETURN(o.margin_fraction, DoubleParameterIn(p, "margin_fraction", o.margin_fraction, 0, 10));
   A3D_ASSIGN_OR_RETURN(o.occlusion_tolerance_m,
                        DoubleParameterIn(p, "occlusion_tolerance_m", o.occlusion_tolerance_m, 0, 10));
+  A3D_ASSIGN_OR_RETURN(o.max_view_angle_deg, DoubleParameterIn(p, "max_view_angle_deg", o.max_view_angle_deg, 0, 90));
   A3D_ASSIGN_OR_RETURN(o.max_distance_m, DoubleParameterIn(p, "max_distance_m", o.max_distance_m, 0, 1e6));
   A3D_ASSIGN_OR_RETURN(o.min_component_faces, IntParameterIn(p, "min_component_faces", o.min_component_faces, 0,
                                                              1 << 30));
@@ -334,6 +336,7 @@ absl::StatusOr<StageResult> RunProjectRois(const StageContext& context) {
       {"first_frames_without_pose", views.first_frames_without_pose},
       {"manual_rois", in.manual.size()},
       {"faces_in_view", stats.faces_in_view},
+      {"faces_too_oblique", stats.faces_too_oblique},
       {"rays_cast", stats.rays_cast},
       {"faces_visible", stats.faces_visible},
       {"faces_voted", stats.faces_voted},

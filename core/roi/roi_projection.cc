@@ -118,6 +118,7 @@ absl::Status RoiProjectionOptions::Validate() const {
   A3D_RETURN_IF_ERROR(CheckRange("vote_threshold", vote_threshold, 0, 1));
   A3D_RETURN_IF_ERROR(CheckRange("margin_fraction", margin_fraction, 0, 10));
   A3D_RETURN_IF_ERROR(CheckRange("occlusion_tolerance_m", occlusion_tolerance_m, 0, 10));
+  A3D_RETURN_IF_ERROR(CheckRange("max_view_angle_deg", max_view_angle_deg, 0, 90));
   A3D_RETURN_IF_ERROR(CheckRange("max_distance_m", max_distance_m, 0, 1e6));
   if (min_component_faces < 0) {
     return absl::InvalidArgumentError(
@@ -131,6 +132,7 @@ struct RoiProjector::Impl {
   RoiProjectionOptions options;
   std::unique_ptr<RaycastScene> scene;
   Eigen::Matrix3Xf centroids;                                   // 3 x faces, world
+  Eigen::Matrix3Xf normals;  // unit, world; empty when max_view_angle_deg is 90 (no test)
   std::map<int, absl::flat_hash_map<int, Votes>> votes;         // roi -> face -> votes
   RoiProjectionStats stats;
 
@@ -159,6 +161,8 @@ std::vector<Candidate> RoiProjector::Impl::FacesNearPolygons(const RoiView& view
   const Eigen::Vector3f translation = camera_from_world.translation.cast<float>();
   const float max_distance2 = options.max_distance_m > 0 ? static_cast<float>(options.max_distance_m * options.max_distance_m)
                                                          : std::numeric_limits<float>::infinity();
+  const Eigen::Vector3f centre = view.world_from_camera.translation.cast<float>();
+  const float min_cos = static_cast<float>(std::cos(options.max_view_angle_deg * M_PI / 180));
   std::vector<Candidate> candidates;
   Eigen::Matrix3Xf p_camera;
   const int num_faces = static_cast<int>(centroids.cols());
@@ -180,9 +184,15 @@ std::vector<Candidate> RoiProjector::Impl::FacesNearPolygons(const RoiView& view
       if (!camera.IsInImage(pixel)) continue;
       ++stats.faces_in_view;
       if (!any_margin.Contains(pixel)) continue;
-      if (std::any_of(rois.begin(), rois.end(), [&](const ViewRoi& roi) { return roi.InMargin(pixel); })) {
-        candidates.push_back({first + i, pixel});
+      if (std::none_of(rois.begin(), rois.end(), [&](const ViewRoi& roi) { return roi.InMargin(pixel); })) continue;
+      if (normals.cols() > 0) {
+        const Eigen::Vector3f ray = centroids.col(first + i) - centre;
+        if (std::abs(normals.col(first + i).dot(ray)) < min_cos * ray.norm()) {
+          ++stats.faces_too_oblique;
+          continue;
+        }
       }
+      candidates.push_back({first + i, pixel});
     }
   }
   return candidates;
@@ -240,6 +250,10 @@ absl::StatusOr<std::unique_ptr<RoiProjector>> RoiProjector::Create(const Triangl
   impl->centroids.resize(3, static_cast<Eigen::Index>(mesh.faces.size()));
   for (int face = 0; face < static_cast<int>(mesh.faces.size()); ++face) {
     impl->centroids.col(face) = FaceCentroid(mesh, face).cast<float>();
+  }
+  if (options.max_view_angle_deg < 90) {
+    impl->normals.resize(3, static_cast<Eigen::Index>(mesh.faces.size()));
+    for (int face = 0; face < static_cast<int>(mesh.faces.size()); ++face) impl->normals.col(face) = FaceNormal(mesh, face);
   }
   return std::unique_ptr<RoiProjector>(new RoiProjector(std::move(impl)));
 }

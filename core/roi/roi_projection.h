@@ -47,6 +47,11 @@ struct RoiProjectionOptions {
   // A face is visible in a view when the ray from the camera centre toward its centroid
   // first hits that face, or hits something at most this much nearer than the centroid.
   double occlusion_tolerance_m = 0.02;
+  // Faces seen more obliquely than this (the angle between the face's normal, either side,
+  // and the ray from the camera) get no vote: the sides and tops of packages seen edge-on
+  // fall inside the front's polygon by a pixel or two (90: no limit). On a3d-sim's shop with
+  // the true polygons, 80 drops 29 % of the wrongly labelled faces and no right one.
+  double max_view_angle_deg = 80;
   // Faces farther than this from the camera centre get no vote (0: no limit).
   double max_distance_m = 0;
   // Connected components (faces sharing a vertex) of an automatic ROI with fewer faces or
@@ -118,6 +123,7 @@ struct RoiProjectionStats {
   int views = 0;
   int polygons = 0;
   int64_t faces_in_view = 0;      // summed over views: centroid in front, inside the image
+  int64_t faces_too_oblique = 0;  // near a polygon but beyond max_view_angle_deg
   int64_t rays_cast = 0;          // faces near a polygon, summed over views
   int64_t faces_visible = 0;      // of those, not occluded
   int64_t faces_voted = 0;        // distinct faces with any vote

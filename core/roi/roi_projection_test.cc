@@ -303,6 +303,30 @@ TEST(RoiProjectionTest, ManualRoisOverrideTheVotes) {
   EXPECT_EQ(result.rois.size(), 3u);  // 1, 5, 7
 }
 
+TEST(RoiProjectionTest, FacesSeenEdgeOnGetNoVote) {
+  // A side wall x = 0.3, z in [2, 3], |y| < 0.5, seen from x = 0 and x = 0.1: every ray meets
+  // its normal at more than acos(0.3 / 2) = 81.4 degrees.
+  TriangleMesh mesh;
+  AddGrid(-0.5, 0.5, 2, 3, 0, 4, 4, &mesh);  // in the plane z = 0: rotate into x = 0.3
+  for (Eigen::Vector3f& v : mesh.vertices) v = Eigen::Vector3f(0.3f, v.x(), v.y());
+  auto view = [&](double camera_x) {
+    ViewPolygon polygon{1, {}};
+    for (const Eigen::Vector3d& corner : {Eigen::Vector3d(0.3, -0.5, 2), Eigen::Vector3d(0.3, -0.5, 3),
+                                          Eigen::Vector3d(0.3, 0.5, 3), Eigen::Vector3d(0.3, 0.5, 2)}) {
+      polygon.polygon_px.push_back(*kCamera.Project(CameraAt(camera_x).Inverse() * corner));
+    }
+    return View(camera_x, {polygon});
+  };
+  const RoiProjectionResult edge_on = Project(mesh, {view(0.0), view(0.1)});
+  EXPECT_TRUE(edge_on.rois.empty());
+  EXPECT_EQ(edge_on.stats.faces_too_oblique, 2 * 32);
+  RoiProjectionOptions any_angle;
+  any_angle.max_view_angle_deg = 90;
+  const RoiProjectionResult labelled = Project(mesh, {view(0.0), view(0.1)}, any_angle);
+  ASSERT_EQ(labelled.rois.size(), 1u);
+  EXPECT_EQ(labelled.rois[0].faces, 32);
+}
+
 TEST(RoiProjectionTest, DistortedCameraModelsTakeTheGenericProjection) {
   const TriangleMesh mesh = BackPlane();
   Camera radtan = kCamera;
