@@ -36,9 +36,13 @@ struct Box2d {
 struct ViewRoi {
   int roi_id = 0;
   std::vector<const std::vector<Eigen::Vector2d>*> polygons;
+  std::vector<Box2d> bounds;   // of each polygon: a cheap test before the crossing count
   std::vector<Box2d> margins;
   bool Inside(const Eigen::Vector2d& p) const {
-    return std::any_of(polygons.begin(), polygons.end(), [&](const auto* polygon) { return PointInPolygon(*polygon, p); });
+    for (size_t k = 0; k < polygons.size(); ++k) {
+      if (bounds[k].Contains(p) && PointInPolygon(*polygons[k], p)) return true;
+    }
+    return false;
   }
   bool InMargin(const Eigen::Vector2d& p) const {
     return std::any_of(margins.begin(), margins.end(), [&](const Box2d& box) { return box.Contains(p); });
@@ -94,11 +98,12 @@ std::vector<ViewRoi> GroupByRoi(const RoiView& view, double margin_fraction) {
   for (const ViewPolygon& polygon : view.polygons) {
     auto it = std::find_if(rois.begin(), rois.end(), [&](const ViewRoi& r) { return r.roi_id == polygon.roi_id; });
     if (it == rois.end()) {
-      rois.push_back({polygon.roi_id, {}, {}});
+      rois.push_back({polygon.roi_id, {}, {}, {}});
       it = rois.end() - 1;
     }
     Box2d box;
     for (const Eigen::Vector2d& p : polygon.polygon_px) box.Extend(p);
+    it->bounds.push_back(box);
     const Eigen::Vector2d grow = margin_fraction * (box.max - box.min);
     box.min -= grow;
     box.max += grow;
@@ -135,9 +140,15 @@ struct RoiProjector::Impl {
   Eigen::Matrix3Xf normals;  // unit, world; empty when max_view_angle_deg is 90 (no test)
   std::map<int, absl::flat_hash_map<int, Votes>> votes;         // roi -> face -> votes
   RoiProjectionStats stats;
+  // Per-view buffers kept from view to view: fresh ones of this size cost more in page
+  // faults than the projection itself.
+  Eigen::Matrix3Xf p_camera;
+  std::vector<Candidate> candidates;
+  std::vector<Eigen::Vector3f> origins, directions;
+  std::vector<RayHit> hits;
 
-  std::vector<Candidate> FacesNearPolygons(const RoiView& view, const std::vector<ViewRoi>& rois);
-  std::vector<Candidate> VisibleFaces(const RoiView& view, const std::vector<Candidate>& candidates);
+  void FacesNearPolygons(const RoiView& view, const std::vector<ViewRoi>& rois);  // into `candidates`
+  void KeepVisible(const RoiView& view);  // of `candidates`
   void Vote(const std::vector<ViewRoi>& rois, const std::vector<Candidate>& visible);
   std::vector<int> LabelsFromVotes(RoiProjectionStats* stats) const;
   void DropSmallComponents(std::vector<int>* face_roi, RoiProjectionStats* stats) const;
@@ -146,7 +157,7 @@ struct RoiProjector::Impl {
 // Every face centroid into the view: one matrix product per block of faces, then the
 // projection (inline for pinhole, the camera model's otherwise), the image bounds and the
 // union of the margin boxes as cheap filters before any per-polygon test.
-std::vector<Candidate> RoiProjector::Impl::FacesNearPolygons(const RoiView& view, const std::vector<ViewRoi>& rois) {
+void RoiProjector::Impl::FacesNearPolygons(const RoiView& view, const std::vector<ViewRoi>& rois) {
   Box2d any_margin;
   for (const ViewRoi& roi : rois) {
     for (const Box2d& box : roi.margins) {
@@ -163,13 +174,13 @@ std::vector<Candidate> RoiProjector::Impl::FacesNearPolygons(const RoiView& view
                                                          : std::numeric_limits<float>::infinity();
   const Eigen::Vector3f centre = view.world_from_camera.translation.cast<float>();
   const float min_cos = static_cast<float>(std::cos(options.max_view_angle_deg * M_PI / 180));
-  std::vector<Candidate> candidates;
-  Eigen::Matrix3Xf p_camera;
+  candidates.clear();
+  p_camera.resize(3, kFacesPerBlock);  // no-op after the first view
   const int num_faces = static_cast<int>(centroids.cols());
   for (int first = 0; first < num_faces; first += kFacesPerBlock) {
     const int n = std::min(kFacesPerBlock, num_faces - first);
-    p_camera.noalias() = rotation * centroids.middleCols(first, n);
-    p_camera.colwise() += translation;
+    p_camera.leftCols(n).noalias() = rotation * centroids.middleCols(first, n);
+    p_camera.leftCols(n).colwise() += translation;
     for (int i = 0; i < n; ++i) {
       const Eigen::Vector3f p = p_camera.col(i);
       if ((pinhole && p.z() <= 1e-6f) || p.squaredNorm() > max_distance2) continue;
@@ -195,30 +206,28 @@ std::vector<Candidate> RoiProjector::Impl::FacesNearPolygons(const RoiView& view
       candidates.push_back({first + i, pixel});
     }
   }
-  return candidates;
 }
 
 // The candidates the camera sees: the ray toward the centroid first hits the face itself,
 // or something no nearer than occlusion_tolerance_m before the centroid (a neighbour at the
 // same depth, a grazing miss).
-std::vector<Candidate> RoiProjector::Impl::VisibleFaces(const RoiView& view, const std::vector<Candidate>& candidates) {
+void RoiProjector::Impl::KeepVisible(const RoiView& view) {
   const Eigen::Vector3f origin = view.world_from_camera.translation.cast<float>();
-  std::vector<Eigen::Vector3f> origins(candidates.size(), origin), directions;
-  directions.reserve(candidates.size());
+  origins.assign(candidates.size(), origin);
+  directions.clear();
   for (const Candidate& candidate : candidates) directions.push_back(centroids.col(candidate.face) - origin);
-  std::vector<RayHit> hits;
   scene->CastBatch(origins, directions, &hits);
   stats.rays_cast += static_cast<int64_t>(candidates.size());
-  std::vector<Candidate> visible;
   const float tolerance = static_cast<float>(options.occlusion_tolerance_m);
+  size_t kept = 0;
   for (size_t i = 0; i < candidates.size(); ++i) {
     const RayHit& hit = hits[i];
     if (!hit.hit() || hit.face_id == candidates[i].face || hit.distance_m >= directions[i].norm() - tolerance) {
-      visible.push_back(candidates[i]);
+      candidates[kept++] = candidates[i];
     }
   }
-  stats.faces_visible += static_cast<int64_t>(visible.size());
-  return visible;
+  candidates.resize(kept);
+  stats.faces_visible += static_cast<int64_t>(kept);
 }
 
 // At most one vote per face, ROI and view: "in" inside any of the ROI's polygons, else "out"
@@ -269,9 +278,10 @@ absl::Status RoiProjector::AddView(const RoiView& view) {
     ++roi_stats.views;
     roi_stats.polygons += static_cast<int>(roi.polygons.size());
   }
-  const std::vector<Candidate> candidates = impl_->FacesNearPolygons(view, rois);
-  if (candidates.empty()) return absl::OkStatus();
-  impl_->Vote(rois, impl_->VisibleFaces(view, candidates));
+  impl_->FacesNearPolygons(view, rois);
+  if (impl_->candidates.empty()) return absl::OkStatus();
+  impl_->KeepVisible(view);
+  impl_->Vote(rois, impl_->candidates);
   return absl::OkStatus();
 }
 
