@@ -157,10 +157,10 @@ absl::StatusOr<Views> BuildViews(const Inputs& in, int64_t max_pose_gap_ns) {
     }
     const int64_t frame_ns = source.frames[row.frame_index].timestamp_ns;
     if (std::llabs(row.timestamp_ns - frame_ns) > kFrameTimeToleranceNs) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          in.polygons_input->description, ": polygon ", i + 1, ": timestamp_ns ", row.timestamp_ns, " is not frame ",
-          row.frame_index, "'s time in ", source.list, " (", frame_ns, "): were the polygons found on this scan's ",
-          source.name, " frames?"));
+      return absl::InvalidArgumentError(
+          absl::StrCat(in.polygons_input->description, ": polygon ", i + 1, ": timestamp_ns ", row.timestamp_ns,
+                       " is not frame ", row.frame_index, "'s time in ", source.list, " (", frame_ns,
+                       "): were the polygons found on this scan's ", source.name, " frames?"));
     }
     by_frame[row.frame_index].push_back({row.roi_id, row.polygon_px});
   }
@@ -170,7 +170,8 @@ absl::StatusOr<Views> BuildViews(const Inputs& in, int64_t max_pose_gap_ns) {
         gaze::InterpolatePose(in.trajectory, source.frames[frame].timestamp_ns, max_pose_gap_ns);
     if (!world_from_rgb) {
       ++out.frames_without_pose;
-      if (out.first_frames_without_pose.size() < kListedFramesWithoutPose) out.first_frames_without_pose.push_back(frame);
+      if (out.first_frames_without_pose.size() < kListedFramesWithoutPose)
+        out.first_frames_without_pose.push_back(frame);
       continue;
     }
     out.polygons_used += static_cast<int>(polygons.size());
@@ -271,10 +272,10 @@ absl::Status WriteLabels(const TriangleMesh& mesh, const std::vector<int>& face_
 }  // namespace
 
 absl::StatusOr<ProjectRoisParameters> ProjectRoisParametersFrom(const json& p) {
-  A3D_RETURN_IF_ERROR(CheckParameterKeys(
-      p, {"mesh", "trajectory", "polygons", "rois3d", "definitions", "source", "max_pose_gap_ms", "min_in_votes",
-          "vote_threshold", "margin_fraction", "occlusion_tolerance_m", "max_view_angle_deg", "max_distance_m", "min_component_faces",
-          "min_component_area_m2"}));
+  A3D_RETURN_IF_ERROR(
+      CheckParameterKeys(p, {"mesh", "trajectory", "polygons", "rois3d", "definitions", "source", "max_pose_gap_ms",
+                             "min_in_votes", "vote_threshold", "margin_fraction", "occlusion_tolerance_m",
+                             "max_view_angle_deg", "max_distance_m", "min_component_faces", "min_component_area_m2"}));
   ProjectRoisParameters out;
   for (auto [key, field] : {std::pair{"mesh", &out.mesh}, std::pair{"trajectory", &out.trajectory},
                             std::pair{"polygons", &out.polygons}, std::pair{"rois3d", &out.rois3d},
@@ -285,7 +286,8 @@ absl::StatusOr<ProjectRoisParameters> ProjectRoisParametersFrom(const json& p) {
     return absl::InvalidArgumentError(
         absl::StrCat("parameter 'source' must be auto, hd_rgb or rgb, got '", out.source, "'"));
   }
-  A3D_ASSIGN_OR_RETURN(const double max_gap_ms, DoubleParameterIn(p, "max_pose_gap_ms", 1e-6 * out.max_pose_gap_ns, 0, 10000));
+  A3D_ASSIGN_OR_RETURN(const double max_gap_ms,
+                       DoubleParameterIn(p, "max_pose_gap_ms", 1e-6 * out.max_pose_gap_ns, 0, 10000));
   out.max_pose_gap_ns = static_cast<int64_t>(max_gap_ms * 1e6);
   roi::RoiProjectionOptions& o = out.projection;
   A3D_ASSIGN_OR_RETURN(o.min_in_votes, IntParameterIn(p, "min_in_votes", o.min_in_votes, 1, 100000));
@@ -295,8 +297,8 @@ absl::StatusOr<ProjectRoisParameters> ProjectRoisParametersFrom(const json& p) {
                        DoubleParameterIn(p, "occlusion_tolerance_m", o.occlusion_tolerance_m, 0, 10));
   A3D_ASSIGN_OR_RETURN(o.max_view_angle_deg, DoubleParameterIn(p, "max_view_angle_deg", o.max_view_angle_deg, 0, 90));
   A3D_ASSIGN_OR_RETURN(o.max_distance_m, DoubleParameterIn(p, "max_distance_m", o.max_distance_m, 0, 1e6));
-  A3D_ASSIGN_OR_RETURN(o.min_component_faces, IntParameterIn(p, "min_component_faces", o.min_component_faces, 0,
-                                                             1 << 30));
+  A3D_ASSIGN_OR_RETURN(o.min_component_faces,
+                       IntParameterIn(p, "min_component_faces", o.min_component_faces, 0, 1 << 30));
   A3D_ASSIGN_OR_RETURN(o.min_component_area_m2,
                        DoubleParameterIn(p, "min_component_area_m2", o.min_component_area_m2, 0, 1e6));
   A3D_RETURN_IF_ERROR(o.Validate());
@@ -352,18 +354,20 @@ absl::StatusOr<StageResult> RunProjectRois(const StageContext& context) {
         {"definitions", Source(in.definitions_input)}}},
       {"warnings", Warnings(in, views, rois)},
   };
-  report["timings_s"] = {{"read", read_s}, {"vote", vote_s}, {"write", SecondsSince(write_start)},
-                         {"total", SecondsSince(start)}};
+  report["timings_s"] = {
+      {"read", read_s}, {"vote", vote_s}, {"write", SecondsSince(write_start)}, {"total", SecondsSince(start)}};
   A3D_RETURN_IF_ERROR(WriteFileAtomically(context.output_dir / "report.json", report.dump(2) + "\n"));
 
   StageResult out;
   out.summary = report;
-  out.outputs = {{"roi_faces", "roi_faces.csv"}, {"rois", "rois.json"}, {"mesh_rois", "mesh_rois.ply"},
+  out.outputs = {{"roi_faces", "roi_faces.csv"},
+                 {"rois", "rois.json"},
+                 {"mesh_rois", "mesh_rois.ply"},
                  {"summary", "report.json"}};
-  out.headline = absl::StrFormat("%d faces in %d ROIs from %d polygons in %d views (%d frames without a pose)%s",
-                                 labelled, result.rois.size(), views.polygons_used, views.views.size(),
-                                 views.frames_without_pose,
-                                 report["warnings"].empty() ? "" : "; warning: " + report["warnings"][0].get<std::string>());
+  out.headline =
+      absl::StrFormat("%d faces in %d ROIs from %d polygons in %d views (%d frames without a pose)%s", labelled,
+                      result.rois.size(), views.polygons_used, views.views.size(), views.frames_without_pose,
+                      report["warnings"].empty() ? "" : "; warning: " + report["warnings"][0].get<std::string>());
   return out;
 }
 

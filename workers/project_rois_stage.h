@@ -32,7 +32,7 @@
 namespace a3d::workers {
 
 struct ProjectRoisParameters {
-  std::string mesh;         // path parameters, empty when not given
+  std::string mesh;  // path parameters, empty when not given
   std::string trajectory;
   std::string polygons;
   std::string rois3d;

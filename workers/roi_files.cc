@@ -21,8 +21,7 @@ absl::StatusOr<Eigen::Vector3d> Point(const JsonText& text, const json& value, c
   return Eigen::Vector3d(value[0].get<double>(), value[1].get<double>(), value[2].get<double>());
 }
 
-absl::StatusOr<const json*> Member(const JsonText& text, const json& object, const JsonKeyPath& path,
-                                   const char* key) {
+absl::StatusOr<const json*> Member(const JsonText& text, const json& object, const JsonKeyPath& path, const char* key) {
   const auto it = object.find(key);
   if (it == object.end()) return text.Error(path, absl::StrCat("missing key '", key, "'"));
   return &*it;
@@ -50,8 +49,7 @@ absl::Status ParseBox(const JsonText& text, const json& box, const JsonKeyPath& 
   return absl::OkStatus();
 }
 
-absl::Status ParsePolygon(const JsonText& text, const json& polygon, const JsonKeyPath& path,
-                          roi::ManualRoi3d* roi) {
+absl::Status ParsePolygon(const JsonText& text, const json& polygon, const JsonKeyPath& path, roi::ManualRoi3d* roi) {
   if (!polygon.is_object()) return text.TypeError(path, "an object {\"vertices_m\", \"thickness_m\"}", polygon);
   A3D_ASSIGN_OR_RETURN(const json* vertices, Member(text, polygon, path, "vertices_m"));
   const JsonKeyPath vertices_path = AppendKey(path, "vertices_m");
@@ -118,7 +116,8 @@ absl::StatusOr<std::map<int, std::string>> ReadRoiNames(const std::filesystem::p
     const std::string where = absl::StrCat(path.string(), ": rois[", i, "]");
     if (roi.id <= 0) return absl::InvalidArgumentError(absl::StrCat(where, ": 'id' must be positive, got ", roi.id));
     if (roi.name.empty()) return absl::InvalidArgumentError(absl::StrCat(where, ": 'name' must be a non-empty string"));
-    if (names.count(roi.id)) return absl::InvalidArgumentError(absl::StrCat(where, ": id ", roi.id, " is listed twice"));
+    if (names.count(roi.id))
+      return absl::InvalidArgumentError(absl::StrCat(where, ": id ", roi.id, " is listed twice"));
     if (!seen.insert(roi.name).second) {
       return absl::InvalidArgumentError(absl::StrCat(where, ": name '", roi.name, "' is listed twice"));
     }

@@ -28,7 +28,9 @@ struct Box2d {
     min = min.cwiseMin(p);
     max = max.cwiseMax(p);
   }
-  bool Contains(const Eigen::Vector2d& p) const { return (p.array() >= min.array()).all() && (p.array() <= max.array()).all(); }
+  bool Contains(const Eigen::Vector2d& p) const {
+    return (p.array() >= min.array()).all() && (p.array() <= max.array()).all();
+  }
   bool empty() const { return (min.array() > max.array()).any(); }
 };
 
@@ -36,7 +38,7 @@ struct Box2d {
 struct ViewRoi {
   int roi_id = 0;
   std::vector<const std::vector<Eigen::Vector2d>*> polygons;
-  std::vector<Box2d> bounds;   // of each polygon: a cheap test before the crossing count
+  std::vector<Box2d> bounds;  // of each polygon: a cheap test before the crossing count
   std::vector<Box2d> margins;
   bool Inside(const Eigen::Vector2d& p) const {
     for (size_t k = 0; k < polygons.size(); ++k) {
@@ -56,13 +58,14 @@ struct Candidate {
 
 absl::Status CheckRange(const char* name, double value, double low, double high) {
   if (std::isfinite(value) && value >= low && value <= high) return absl::OkStatus();
-  return absl::InvalidArgumentError(absl::StrFormat("RoiProjectionOptions.%s must be in [%g, %g], got %g", name, low,
-                                                    high, value));
+  return absl::InvalidArgumentError(
+      absl::StrFormat("RoiProjectionOptions.%s must be in [%g, %g], got %g", name, low, high, value));
 }
 
 absl::Status ValidateView(const RoiView& view) {
   const std::string name = view.name.empty() ? "view" : view.name;
-  if (absl::Status status = view.camera.Validate(); !status.ok()) return Annotate(status, absl::StrCat(name, ": camera"));
+  if (absl::Status status = view.camera.Validate(); !status.ok())
+    return Annotate(status, absl::StrCat(name, ": camera"));
   const Rigid3d& pose = view.world_from_camera;
   if (!pose.rotation.coeffs().allFinite() || !pose.translation.allFinite()) {
     return absl::InvalidArgumentError(absl::StrCat(name, ": world_from_camera is not finite"));
@@ -78,8 +81,8 @@ absl::Status ValidateView(const RoiView& view) {
           absl::StrCat(name, ": polygon ", i, ": roi_id must be a positive ROI id, got ", polygon.roi_id));
     }
     if (polygon.polygon_px.size() < 3) {
-      return absl::InvalidArgumentError(absl::StrCat(name, ": polygon ", i, " (roi ", polygon.roi_id,
-                                                     ") has ", polygon.polygon_px.size(),
+      return absl::InvalidArgumentError(absl::StrCat(name, ": polygon ", i, " (roi ", polygon.roi_id, ") has ",
+                                                     polygon.polygon_px.size(),
                                                      " vertices, a polygon needs at least 3"));
     }
     for (const Eigen::Vector2d& p : polygon.polygon_px) {
@@ -136,9 +139,9 @@ struct RoiProjector::Impl {
   const TriangleMesh* mesh = nullptr;
   RoiProjectionOptions options;
   std::unique_ptr<RaycastScene> scene;
-  Eigen::Matrix3Xf centroids;                                   // 3 x faces, world
-  Eigen::Matrix3Xf normals;  // unit, world; empty when max_view_angle_deg is 90 (no test)
-  std::map<int, absl::flat_hash_map<int, Votes>> votes;         // roi -> face -> votes
+  Eigen::Matrix3Xf centroids;                            // 3 x faces, world
+  Eigen::Matrix3Xf normals;                              // unit, world; empty when max_view_angle_deg is 90 (no test)
+  std::map<int, absl::flat_hash_map<int, Votes>> votes;  // roi -> face -> votes
   RoiProjectionStats stats;
   // Per-view buffers kept from view to view: fresh ones of this size cost more in page
   // faults than the projection itself.
@@ -148,7 +151,7 @@ struct RoiProjector::Impl {
   std::vector<RayHit> hits;
 
   void FacesNearPolygons(const RoiView& view, const std::vector<ViewRoi>& rois);  // into `candidates`
-  void KeepVisible(const RoiView& view);  // of `candidates`
+  void KeepVisible(const RoiView& view);                                          // of `candidates`
   void Vote(const std::vector<ViewRoi>& rois, const std::vector<Candidate>& visible);
   std::vector<int> LabelsFromVotes(RoiProjectionStats* stats) const;
   void DropSmallComponents(std::vector<int>* face_roi, RoiProjectionStats* stats) const;
@@ -170,8 +173,9 @@ void RoiProjector::Impl::FacesNearPolygons(const RoiView& view, const std::vecto
   const Rigid3d camera_from_world = view.world_from_camera.Inverse();
   const Eigen::Matrix3f rotation = camera_from_world.rotation.toRotationMatrix().cast<float>();
   const Eigen::Vector3f translation = camera_from_world.translation.cast<float>();
-  const float max_distance2 = options.max_distance_m > 0 ? static_cast<float>(options.max_distance_m * options.max_distance_m)
-                                                         : std::numeric_limits<float>::infinity();
+  const float max_distance2 = options.max_distance_m > 0
+                                  ? static_cast<float>(options.max_distance_m * options.max_distance_m)
+                                  : std::numeric_limits<float>::infinity();
   const Eigen::Vector3f centre = view.world_from_camera.translation.cast<float>();
   const float min_cos = static_cast<float>(std::cos(options.max_view_angle_deg * M_PI / 180));
   candidates.clear();
@@ -249,7 +253,7 @@ RoiProjector::RoiProjector(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) 
 RoiProjector::~RoiProjector() = default;
 
 absl::StatusOr<std::unique_ptr<RoiProjector>> RoiProjector::Create(const TriangleMesh& mesh,
-                                                                  const RoiProjectionOptions& options) {
+                                                                   const RoiProjectionOptions& options) {
   A3D_RETURN_IF_ERROR(options.Validate());
   A3D_RETURN_IF_ERROR(ValidateMesh(mesh));
   auto impl = std::make_unique<Impl>();
@@ -262,7 +266,8 @@ absl::StatusOr<std::unique_ptr<RoiProjector>> RoiProjector::Create(const Triangl
   }
   if (options.max_view_angle_deg < 90) {
     impl->normals.resize(3, static_cast<Eigen::Index>(mesh.faces.size()));
-    for (int face = 0; face < static_cast<int>(mesh.faces.size()); ++face) impl->normals.col(face) = FaceNormal(mesh, face);
+    for (int face = 0; face < static_cast<int>(mesh.faces.size()); ++face)
+      impl->normals.col(face) = FaceNormal(mesh, face);
   }
   return std::unique_ptr<RoiProjector>(new RoiProjector(std::move(impl)));
 }

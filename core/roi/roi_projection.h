@@ -66,7 +66,7 @@ struct RoiProjectionOptions {
 // One ROI's polygon in a view, in the view camera's pixel coordinates (see above); either
 // orientation, simple (not necessarily convex).
 struct ViewPolygon {
-  int roi_id = 0;  // > 0
+  int roi_id = 0;                           // > 0
   std::vector<Eigen::Vector2d> polygon_px;  // >= 3 finite vertices
 };
 
@@ -82,8 +82,8 @@ struct ManualRoi3d {
   enum class Kind { kFaces, kBox, kPolygon };
   int roi_id = 0;  // > 0
   Kind kind = Kind::kFaces;
-  std::vector<int> faces;                                    // kFaces
-  Eigen::Vector3d box_min_world = Eigen::Vector3d::Zero();   // kBox, axis-aligned, inclusive
+  std::vector<int> faces;                                   // kFaces
+  Eigen::Vector3d box_min_world = Eigen::Vector3d::Zero();  // kBox, axis-aligned, inclusive
   Eigen::Vector3d box_max_world = Eigen::Vector3d::Zero();
   std::vector<Eigen::Vector3d> polygon_world;  // kPolygon: >= 3 vertices, planar, in order
   double thickness_m = 0.02;                   // kPolygon: the slab is +- thickness_m / 2
@@ -106,13 +106,13 @@ struct Roi3d {
 
 // What the votes did for one ROI.
 struct RoiVoteStats {
-  int views = 0;                // views with a polygon of the ROI
+  int views = 0;  // views with a polygon of the ROI
   int polygons = 0;
   int64_t faces_in_voted = 0;   // faces with at least one in-vote
   int64_t faces_out_voted = 0;  // faces with at least one out-vote
   int64_t in_votes = 0;
   int64_t out_votes = 0;
-  int64_t faces_accepted = 0;   // passed min_in_votes and vote_threshold
+  int64_t faces_accepted = 0;            // passed min_in_votes and vote_threshold
   int64_t faces_lost_to_other_rois = 0;  // accepted, but another ROI had more in-votes
   int64_t faces_in_dropped_components = 0;
   int64_t faces_automatic = 0;  // labelled by the votes (before manual ROIs)
@@ -122,11 +122,11 @@ struct RoiVoteStats {
 struct RoiProjectionStats {
   int views = 0;
   int polygons = 0;
-  int64_t faces_in_view = 0;      // summed over views: centroid in front, inside the image
-  int64_t faces_too_oblique = 0;  // near a polygon but beyond max_view_angle_deg
-  int64_t rays_cast = 0;          // faces near a polygon, summed over views
-  int64_t faces_visible = 0;      // of those, not occluded
-  int64_t faces_voted = 0;        // distinct faces with any vote
+  int64_t faces_in_view = 0;            // summed over views: centroid in front, inside the image
+  int64_t faces_too_oblique = 0;        // near a polygon but beyond max_view_angle_deg
+  int64_t rays_cast = 0;                // faces near a polygon, summed over views
+  int64_t faces_visible = 0;            // of those, not occluded
+  int64_t faces_voted = 0;              // distinct faces with any vote
   std::map<int, RoiVoteStats> per_roi;  // by ROI id
 };
 
@@ -142,7 +142,7 @@ class RoiProjector {
  public:
   // Fails for invalid options, an invalid mesh (ValidateMesh) or an Embree error.
   static absl::StatusOr<std::unique_ptr<RoiProjector>> Create(const TriangleMesh& mesh,
-                                                             const RoiProjectionOptions& options);
+                                                              const RoiProjectionOptions& options);
   ~RoiProjector();
   RoiProjector(const RoiProjector&) = delete;
   RoiProjector& operator=(const RoiProjector&) = delete;

@@ -8,9 +8,9 @@
 
 #include <set>
 
+#include "core/roi/roi_regions.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
-#include "core/roi/roi_regions.h"
 
 namespace a3d::roi {
 namespace {
@@ -203,9 +203,10 @@ TEST(RoiProjectionTest, TheVoteThresholdDropsFacesOutVotedByAnotherView) {
 TEST(RoiProjectionTest, AFaceClaimedByTwoRoisGoesToTheOneWithMoreInVotes) {
   const TriangleMesh mesh = BackPlane();
   // ROI 1: x < 0 in two views; ROI 2: x > -0.2 in three. The overlap (-0.2, 0) goes to ROI 2.
-  std::vector<RoiView> views = {View(0.0, {Rectangle(1, CameraAt(0.0), -0.5, 0.0), Rectangle(2, CameraAt(0.0), -0.2, 0.5)}),
-                                View(0.2, {Rectangle(1, CameraAt(0.2), -0.5, 0.0), Rectangle(2, CameraAt(0.2), -0.2, 0.5)}),
-                                ViewWithStrip(-0.2, 2, -0.2, 0.5)};
+  std::vector<RoiView> views = {
+      View(0.0, {Rectangle(1, CameraAt(0.0), -0.5, 0.0), Rectangle(2, CameraAt(0.0), -0.2, 0.5)}),
+      View(0.2, {Rectangle(1, CameraAt(0.2), -0.5, 0.0), Rectangle(2, CameraAt(0.2), -0.2, 0.5)}),
+      ViewWithStrip(-0.2, 2, -0.2, 0.5)};
   const RoiProjectionResult result = Project(mesh, views);
   EXPECT_EQ(FacesLabelled(result.face_roi, 1, kBackFaces),
             FacesWhere(mesh, kBackFaces, [](const Eigen::Vector3d& c) { return c.x() < -0.2; }));

@@ -1,6 +1,8 @@
 // The parts of roi_projection.h that work on the mesh alone: connected components and their
 // areas and centroids, the faces manual 3D ROIs cover, the point-in-polygon test.
 
+#include "core/roi/roi_regions.h"
+
 #include <algorithm>
 #include <cmath>
 #include <map>
@@ -10,7 +12,6 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/roi/roi_projection.h"
-#include "core/roi/roi_regions.h"
 
 namespace a3d::roi {
 namespace {
@@ -77,9 +78,9 @@ absl::StatusOr<std::vector<int>> ManualBox(const TriangleMesh& mesh, const Manua
   }
   for (int axis = 0; axis < 3; ++axis) {
     if (manual.box_min_world[axis] > manual.box_max_world[axis]) {
-      return absl::InvalidArgumentError(absl::StrFormat("%s: box min %c %g is above box max %c %g",
-                                                        ManualName(manual), "xyz"[axis], manual.box_min_world[axis],
-                                                        "xyz"[axis], manual.box_max_world[axis]));
+      return absl::InvalidArgumentError(absl::StrFormat("%s: box min %c %g is above box max %c %g", ManualName(manual),
+                                                        "xyz"[axis], manual.box_min_world[axis], "xyz"[axis],
+                                                        manual.box_max_world[axis]));
     }
   }
   std::vector<int> faces;
