@@ -109,9 +109,9 @@ absl::Status CheckRoiIdsDefined(const Inputs& in) {
   if (!in.definitions_input) return absl::OkStatus();
   for (size_t i = 0; i < in.polygons.size(); ++i) {
     if (!in.names.count(in.polygons[i].roi_id)) {
-      return absl::InvalidArgumentError(absl::StrCat(in.polygons_input->description, ": polygon ", i + 1, " (frame ",
-                                                     in.polygons[i].frame_index, "): roi_id ", in.polygons[i].roi_id,
-                                                     " is not in ", in.definitions_input->description));
+      return absl::InvalidArgumentError(absl::StrCat(
+          in.polygons_input->description, ": row ", i + 1, " after the header (frame ", in.polygons[i].frame_index,
+          "): roi_id ", in.polygons[i].roi_id, " is not in ", in.definitions_input->description));
     }
   }
   for (const roi::ManualRoi3d& manual : in.manual) {
@@ -151,15 +151,15 @@ absl::StatusOr<Views> BuildViews(const Inputs& in, int64_t max_pose_gap_ns) {
   for (size_t i = 0; i < in.polygons.size(); ++i) {
     const RoiPolygon& row = in.polygons[i];
     if (row.frame_index < 0 || row.frame_index >= static_cast<int64_t>(source.frames.size())) {
-      return absl::InvalidArgumentError(absl::StrCat(in.polygons_input->description, ": polygon ", i + 1,
-                                                     ": frame_index ", row.frame_index, " is not a row of ",
-                                                     source.list, " (", source.frames.size(), " frames)"));
+      return absl::InvalidArgumentError(
+          absl::StrCat(in.polygons_input->description, ": row ", i + 1, " after the header", ": frame_index ",
+                       row.frame_index, " is not a row of ", source.list, " (", source.frames.size(), " frames)"));
     }
     const int64_t frame_ns = source.frames[row.frame_index].timestamp_ns;
     if (std::llabs(row.timestamp_ns - frame_ns) > kFrameTimeToleranceNs) {
       return absl::InvalidArgumentError(
-          absl::StrCat(in.polygons_input->description, ": polygon ", i + 1, ": timestamp_ns ", row.timestamp_ns,
-                       " is not frame ", row.frame_index, "'s time in ", source.list, " (", frame_ns,
+          absl::StrCat(in.polygons_input->description, ": row ", i + 1, " after the header: timestamp_ns ",
+                       row.timestamp_ns, " is not frame ", row.frame_index, "'s time in ", source.list, " (", frame_ns,
                        "): were the polygons found on this scan's ", source.name, " frames?"));
     }
     by_frame[row.frame_index].push_back({row.roi_id, row.polygon_px});
