@@ -49,9 +49,11 @@ struct RoiProjectionOptions {
   double occlusion_tolerance_m = 0.02;
   // Faces seen more obliquely than this (the angle between the face's normal, either side,
   // and the ray from the camera) get no vote: the sides and tops of packages seen edge-on
-  // fall inside the front's polygon by a pixel or two (90: no limit). On a3d-sim's shop with
-  // the true polygons, 80 drops 29 % of the wrongly labelled faces and no right one.
-  double max_view_angle_deg = 80;
+  // fall inside the front's polygon by a pixel or two (90: no limit). Off by default: on the
+  // true (flat-faced) mesh 80 drops 29 % of the wrong faces and no right one, but the faces
+  // of a fused mesh tilt too much for a per-face normal (the median ROI overlap falls from
+  // 0.85 to 0.76; docs/rois.md).
+  double max_view_angle_deg = 90;
   // Faces farther than this from the camera centre get no vote (0: no limit).
   double max_distance_m = 0;
   // Connected components (faces sharing a vertex) of an automatic ROI with fewer faces or

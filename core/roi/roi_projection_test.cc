@@ -318,12 +318,12 @@ TEST(RoiProjectionTest, FacesSeenEdgeOnGetNoVote) {
     }
     return View(camera_x, {polygon});
   };
-  const RoiProjectionResult edge_on = Project(mesh, {view(0.0), view(0.1)});
+  RoiProjectionOptions up_to_80;
+  up_to_80.max_view_angle_deg = 80;
+  const RoiProjectionResult edge_on = Project(mesh, {view(0.0), view(0.1)}, up_to_80);
   EXPECT_TRUE(edge_on.rois.empty());
   EXPECT_EQ(edge_on.stats.faces_too_oblique, 2 * 32);
-  RoiProjectionOptions any_angle;
-  any_angle.max_view_angle_deg = 90;
-  const RoiProjectionResult labelled = Project(mesh, {view(0.0), view(0.1)}, any_angle);
+  const RoiProjectionResult labelled = Project(mesh, {view(0.0), view(0.1)});  // default: any angle
   ASSERT_EQ(labelled.rois.size(), 1u);
   EXPECT_EQ(labelled.rois[0].faces, 32);
 }
