@@ -253,7 +253,8 @@ json OptionsJson(const ProjectRoisParameters& p) {
           {"max_distance_m", o.max_distance_m},
           {"min_component_faces", o.min_component_faces},
           {"min_component_area_m2", o.min_component_area_m2},
-          {"max_pose_gap_ms", 1e-6 * p.max_pose_gap_ns}};
+          {"max_pose_gap_ms", 1e-6 * p.max_pose_gap_ns},
+          {"threads", o.threads}};
 }
 
 json Source(const std::optional<StageInput>& input) { return input ? json(input->description) : json(nullptr); }
@@ -272,10 +273,10 @@ absl::Status WriteLabels(const TriangleMesh& mesh, const std::vector<int>& face_
 }  // namespace
 
 absl::StatusOr<ProjectRoisParameters> ProjectRoisParametersFrom(const json& p) {
-  A3D_RETURN_IF_ERROR(
-      CheckParameterKeys(p, {"mesh", "trajectory", "polygons", "rois3d", "definitions", "source", "max_pose_gap_ms",
-                             "min_in_votes", "vote_threshold", "margin_fraction", "occlusion_tolerance_m",
-                             "max_view_angle_deg", "max_distance_m", "min_component_faces", "min_component_area_m2"}));
+  A3D_RETURN_IF_ERROR(CheckParameterKeys(
+      p, {"mesh", "trajectory", "polygons", "rois3d", "definitions", "source", "max_pose_gap_ms", "min_in_votes",
+          "vote_threshold", "margin_fraction", "occlusion_tolerance_m", "max_view_angle_deg", "max_distance_m",
+          "min_component_faces", "min_component_area_m2", "threads"}));
   ProjectRoisParameters out;
   for (auto [key, field] : {std::pair{"mesh", &out.mesh}, std::pair{"trajectory", &out.trajectory},
                             std::pair{"polygons", &out.polygons}, std::pair{"rois3d", &out.rois3d},
@@ -301,6 +302,7 @@ absl::StatusOr<ProjectRoisParameters> ProjectRoisParametersFrom(const json& p) {
                        IntParameterIn(p, "min_component_faces", o.min_component_faces, 0, 1 << 30));
   A3D_ASSIGN_OR_RETURN(o.min_component_area_m2,
                        DoubleParameterIn(p, "min_component_area_m2", o.min_component_area_m2, 0, 1e6));
+  A3D_ASSIGN_OR_RETURN(o.threads, IntParameterIn(p, "threads", 2, 1, 64));
   A3D_RETURN_IF_ERROR(o.Validate());
   return out;
 }

@@ -21,7 +21,7 @@
 // hd_rgb when the scan has an HD stream, else rgb), max_pose_gap_ms (70), min_in_votes (2),
 // vote_threshold (0.5), margin_fraction (0.25), occlusion_tolerance_m (0.02),
 // max_view_angle_deg (90 = no limit), max_distance_m (0 = no limit), min_component_faces (0),
-// min_component_area_m2 (0).
+// min_component_area_m2 (0), threads (2).
 
 #include <cstdint>
 #include <string>

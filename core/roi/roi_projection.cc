@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <thread>
+#include <utility>
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
@@ -132,8 +134,34 @@ absl::Status RoiProjectionOptions::Validate() const {
     return absl::InvalidArgumentError(
         absl::StrCat("RoiProjectionOptions.min_component_faces must be at least 0, got ", min_component_faces));
   }
-  return CheckRange("min_component_area_m2", min_component_area_m2, 0, 1e6);
+  A3D_RETURN_IF_ERROR(CheckRange("min_component_area_m2", min_component_area_m2, 0, 1e6));
+  if (threads < 1 || threads > 256) {
+    return absl::InvalidArgumentError(absl::StrCat("RoiProjectionOptions.threads must be in [1, 256], got ", threads));
+  }
+  return absl::OkStatus();
 }
+
+// What every face of one view is tested with.
+struct ViewSetup {
+  const Camera* camera = nullptr;
+  const std::vector<ViewRoi>* rois = nullptr;
+  Box2d any_margin;          // the union of the margin boxes
+  Eigen::Matrix3f rotation;  // camera_from_world
+  Eigen::Vector3f translation;
+  Eigen::Vector3f centre;  // of the camera, world
+  float max_distance2 = std::numeric_limits<float>::infinity();
+  float min_cos = 0;
+};
+
+// One thread's share of a view: its blocks of faces, their candidates and counts. Kept from
+// view to view: fresh buffers of this size cost more in page faults than the projection.
+struct Slice {
+  Eigen::Matrix3Xf p_camera;
+  std::vector<Candidate> candidates;
+  std::vector<Eigen::Vector3f> origins, directions;
+  std::vector<RayHit> hits;
+  int64_t faces_in_view = 0, faces_too_oblique = 0, rays_cast = 0;
+};
 
 struct RoiProjector::Impl {
   const TriangleMesh* mesh = nullptr;
@@ -143,51 +171,53 @@ struct RoiProjector::Impl {
   Eigen::Matrix3Xf normals;                              // unit, world; empty when max_view_angle_deg is 90 (no test)
   std::map<int, absl::flat_hash_map<int, Votes>> votes;  // roi -> face -> votes
   RoiProjectionStats stats;
-  // Per-view buffers kept from view to view: fresh ones of this size cost more in page
-  // faults than the projection itself.
-  Eigen::Matrix3Xf p_camera;
-  std::vector<Candidate> candidates;
-  std::vector<Eigen::Vector3f> origins, directions;
-  std::vector<RayHit> hits;
+  std::vector<Slice> slices;          // one per thread
+  std::vector<Candidate> candidates;  // the visible faces near a polygon, in face order
 
-  void FacesNearPolygons(const RoiView& view, const std::vector<ViewRoi>& rois);  // into `candidates`
-  void KeepVisible(const RoiView& view);                                          // of `candidates`
+  ViewSetup Setup(const RoiView& view, const std::vector<ViewRoi>& rois) const;
+  void VisibleFacesNearPolygons(const RoiView& view, const std::vector<ViewRoi>& rois);  // into `candidates`
+  void FacesNearPolygons(const ViewSetup& setup, int first_face, int end_face, Slice* slice) const;
+  void KeepVisible(const ViewSetup& setup, Slice* slice) const;
   void Vote(const std::vector<ViewRoi>& rois, const std::vector<Candidate>& visible);
   std::vector<int> LabelsFromVotes(RoiProjectionStats* stats) const;
   void DropSmallComponents(std::vector<int>* face_roi, RoiProjectionStats* stats) const;
 };
 
-// Every face centroid into the view: one matrix product per block of faces, then the
-// projection (inline for pinhole, the camera model's otherwise), the image bounds and the
-// union of the margin boxes as cheap filters before any per-polygon test.
-void RoiProjector::Impl::FacesNearPolygons(const RoiView& view, const std::vector<ViewRoi>& rois) {
-  Box2d any_margin;
+ViewSetup RoiProjector::Impl::Setup(const RoiView& view, const std::vector<ViewRoi>& rois) const {
+  ViewSetup setup;
+  setup.camera = &view.camera;
+  setup.rois = &rois;
   for (const ViewRoi& roi : rois) {
     for (const Box2d& box : roi.margins) {
-      any_margin.Extend(box.min);
-      any_margin.Extend(box.max);
+      setup.any_margin.Extend(box.min);
+      setup.any_margin.Extend(box.max);
     }
   }
-  const Camera& camera = view.camera;
-  const bool pinhole = camera.model == CameraModelType::kPinhole;
   const Rigid3d camera_from_world = view.world_from_camera.Inverse();
-  const Eigen::Matrix3f rotation = camera_from_world.rotation.toRotationMatrix().cast<float>();
-  const Eigen::Vector3f translation = camera_from_world.translation.cast<float>();
-  const float max_distance2 = options.max_distance_m > 0
-                                  ? static_cast<float>(options.max_distance_m * options.max_distance_m)
-                                  : std::numeric_limits<float>::infinity();
-  const Eigen::Vector3f centre = view.world_from_camera.translation.cast<float>();
-  const float min_cos = static_cast<float>(std::cos(options.max_view_angle_deg * M_PI / 180));
-  candidates.clear();
-  p_camera.resize(3, kFacesPerBlock);  // no-op after the first view
-  const int num_faces = static_cast<int>(centroids.cols());
-  for (int first = 0; first < num_faces; first += kFacesPerBlock) {
-    const int n = std::min(kFacesPerBlock, num_faces - first);
-    p_camera.leftCols(n).noalias() = rotation * centroids.middleCols(first, n);
-    p_camera.leftCols(n).colwise() += translation;
+  setup.rotation = camera_from_world.rotation.toRotationMatrix().cast<float>();
+  setup.translation = camera_from_world.translation.cast<float>();
+  setup.centre = view.world_from_camera.translation.cast<float>();
+  if (options.max_distance_m > 0)
+    setup.max_distance2 = static_cast<float>(options.max_distance_m * options.max_distance_m);
+  setup.min_cos = static_cast<float>(std::cos(options.max_view_angle_deg * M_PI / 180));
+  return setup;
+}
+
+// Faces [first_face, end_face) into the view: one matrix product per block of faces, then
+// the projection (inline for pinhole, the camera model's otherwise), the image bounds and the
+// union of the margin boxes as cheap filters before any per-polygon test.
+void RoiProjector::Impl::FacesNearPolygons(const ViewSetup& setup, int first_face, int end_face, Slice* slice) const {
+  const Camera& camera = *setup.camera;
+  const bool pinhole = camera.model == CameraModelType::kPinhole;
+  slice->candidates.clear();
+  slice->p_camera.resize(3, kFacesPerBlock);  // no-op after the first view
+  for (int first = first_face; first < end_face; first += kFacesPerBlock) {
+    const int n = std::min(kFacesPerBlock, end_face - first);
+    slice->p_camera.leftCols(n).noalias() = setup.rotation * centroids.middleCols(first, n);
+    slice->p_camera.leftCols(n).colwise() += setup.translation;
     for (int i = 0; i < n; ++i) {
-      const Eigen::Vector3f p = p_camera.col(i);
-      if ((pinhole && p.z() <= 1e-6f) || p.squaredNorm() > max_distance2) continue;
+      const Eigen::Vector3f p = slice->p_camera.col(i);
+      if ((pinhole && p.z() <= 1e-6f) || p.squaredNorm() > setup.max_distance2) continue;
       Eigen::Vector2d pixel;
       if (pinhole) {
         pixel = {camera.fx * p.x() / p.z() + camera.cx, camera.fy * p.y() / p.z() + camera.cy};
@@ -197,41 +227,71 @@ void RoiProjector::Impl::FacesNearPolygons(const RoiView& view, const std::vecto
         pixel = *projected;
       }
       if (!camera.IsInImage(pixel)) continue;
-      ++stats.faces_in_view;
-      if (!any_margin.Contains(pixel)) continue;
+      ++slice->faces_in_view;
+      if (!setup.any_margin.Contains(pixel)) continue;
+      const std::vector<ViewRoi>& rois = *setup.rois;
       if (std::none_of(rois.begin(), rois.end(), [&](const ViewRoi& roi) { return roi.InMargin(pixel); })) continue;
       if (normals.cols() > 0) {
-        const Eigen::Vector3f ray = centroids.col(first + i) - centre;
-        if (std::abs(normals.col(first + i).dot(ray)) < min_cos * ray.norm()) {
-          ++stats.faces_too_oblique;
+        const Eigen::Vector3f ray = centroids.col(first + i) - setup.centre;
+        if (std::abs(normals.col(first + i).dot(ray)) < setup.min_cos * ray.norm()) {
+          ++slice->faces_too_oblique;
           continue;
         }
       }
-      candidates.push_back({first + i, pixel});
+      slice->candidates.push_back({first + i, pixel});
     }
   }
 }
 
-// The candidates the camera sees: the ray toward the centroid first hits the face itself,
-// or something no nearer than occlusion_tolerance_m before the centroid (a neighbour at the
-// same depth, a grazing miss).
-void RoiProjector::Impl::KeepVisible(const RoiView& view) {
-  const Eigen::Vector3f origin = view.world_from_camera.translation.cast<float>();
-  origins.assign(candidates.size(), origin);
-  directions.clear();
-  for (const Candidate& candidate : candidates) directions.push_back(centroids.col(candidate.face) - origin);
-  scene->CastBatch(origins, directions, &hits);
-  stats.rays_cast += static_cast<int64_t>(candidates.size());
+// The slice's candidates the camera sees: the ray toward the centroid first hits the face
+// itself, or something no nearer than occlusion_tolerance_m before the centroid (a neighbour
+// at the same depth, a grazing miss). RaycastScene is safe to query from several threads.
+void RoiProjector::Impl::KeepVisible(const ViewSetup& setup, Slice* slice) const {
+  std::vector<Candidate>& candidates = slice->candidates;
+  slice->origins.assign(candidates.size(), setup.centre);
+  slice->directions.clear();
+  for (const Candidate& candidate : candidates) {
+    slice->directions.push_back(centroids.col(candidate.face) - setup.centre);
+  }
+  scene->CastBatch(slice->origins, slice->directions, &slice->hits);
+  slice->rays_cast += static_cast<int64_t>(candidates.size());
   const float tolerance = static_cast<float>(options.occlusion_tolerance_m);
   size_t kept = 0;
   for (size_t i = 0; i < candidates.size(); ++i) {
-    const RayHit& hit = hits[i];
-    if (!hit.hit() || hit.face_id == candidates[i].face || hit.distance_m >= directions[i].norm() - tolerance) {
+    const RayHit& hit = slice->hits[i];
+    if (!hit.hit() || hit.face_id == candidates[i].face || hit.distance_m >= slice->directions[i].norm() - tolerance) {
       candidates[kept++] = candidates[i];
     }
   }
   candidates.resize(kept);
-  stats.faces_visible += static_cast<int64_t>(kept);
+}
+
+// The faces are split into `threads` runs of whole blocks; the candidates are joined in face
+// order, so the votes do not depend on the number of threads.
+void RoiProjector::Impl::VisibleFacesNearPolygons(const RoiView& view, const std::vector<ViewRoi>& rois) {
+  const ViewSetup setup = Setup(view, rois);
+  const int num_faces = static_cast<int>(centroids.cols());
+  const int blocks = (num_faces + kFacesPerBlock - 1) / kFacesPerBlock;
+  const int threads = std::max(1, std::min(options.threads, blocks));
+  slices.resize(threads);
+  auto run = [&](int t) {
+    const int first = std::min(num_faces, t * blocks / threads * kFacesPerBlock);
+    const int end = std::min(num_faces, (t + 1) * blocks / threads * kFacesPerBlock);
+    FacesNearPolygons(setup, first, end, &slices[t]);
+    KeepVisible(setup, &slices[t]);
+  };
+  std::vector<std::thread> helpers;
+  for (int t = 1; t < threads; ++t) helpers.emplace_back(run, t);
+  run(0);
+  for (std::thread& helper : helpers) helper.join();
+  candidates.clear();
+  for (Slice& slice : slices) {
+    candidates.insert(candidates.end(), slice.candidates.begin(), slice.candidates.end());
+    stats.faces_in_view += std::exchange(slice.faces_in_view, 0);
+    stats.faces_too_oblique += std::exchange(slice.faces_too_oblique, 0);
+    stats.rays_cast += std::exchange(slice.rays_cast, 0);
+  }
+  stats.faces_visible += static_cast<int64_t>(candidates.size());
 }
 
 // At most one vote per face, ROI and view: "in" inside any of the ROI's polygons, else "out"
@@ -283,9 +343,7 @@ absl::Status RoiProjector::AddView(const RoiView& view) {
     ++roi_stats.views;
     roi_stats.polygons += static_cast<int>(roi.polygons.size());
   }
-  impl_->FacesNearPolygons(view, rois);
-  if (impl_->candidates.empty()) return absl::OkStatus();
-  impl_->KeepVisible(view);
+  impl_->VisibleFacesNearPolygons(view, rois);
   impl_->Vote(rois, impl_->candidates);
   return absl::OkStatus();
 }

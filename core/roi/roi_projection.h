@@ -60,6 +60,9 @@ struct RoiProjectionOptions {
   // less area are dropped (0: keep all).
   int min_component_faces = 0;
   double min_component_area_m2 = 0;
+  // Threads projecting faces and casting rays (each a run of blocks of faces); the labels do
+  // not depend on it.
+  int threads = 1;
 
   // InvalidArgument naming the option and its bounds.
   absl::Status Validate() const;

@@ -168,6 +168,24 @@ TEST(RoiProjectionTest, FacesHiddenBehindAFrontPlaneAreNotLabelledThoughTheyProj
   EXPECT_EQ(FacesLabelled(through.face_roi, 1, kBackFaces).size(), 100u);
 }
 
+TEST(RoiProjectionTest, ThreadsSplitTheFacesAndChangeNothing) {
+  // 200 x 200 cells: 80000 faces, two blocks of faces, so two threads take one each.
+  TriangleMesh mesh;
+  AddGrid(-0.5, 0.5, -0.5, 0.5, kPlaneZ, 200, 200, &mesh);
+  AddGrid(-0.3, -0.1, -0.6, 0.6, 1.0, 4, 12, &mesh);
+  const std::vector<RoiView> views = {ViewWithStrip(0.0, 1, -0.5, 0.0), ViewWithStrip(0.2, 1, -0.5, 0.0)};
+  const RoiProjectionResult one = Project(mesh, views);
+  RoiProjectionOptions two_threads;
+  two_threads.threads = 2;
+  const RoiProjectionResult two = Project(mesh, views, two_threads);
+  ASSERT_EQ(one.rois.size(), 1u);
+  EXPECT_GT(one.rois[0].faces, 10000);
+  EXPECT_EQ(two.face_roi, one.face_roi);
+  EXPECT_EQ(two.stats.faces_in_view, one.stats.faces_in_view);
+  EXPECT_EQ(two.stats.rays_cast, one.stats.rays_cast);
+  EXPECT_EQ(two.stats.faces_visible, one.stats.faces_visible);
+}
+
 TEST(RoiProjectionTest, APolygonInOnlyOneViewLabelsNothingByDefault) {
   const TriangleMesh mesh = BackPlane();
   const std::vector<RoiView> views = {ViewWithStrip(0.0, 1, -0.5, 0.0), View(0.2, {})};
@@ -357,6 +375,9 @@ TEST(RoiProjectionTest, BadOptionsAreRejectedByName) {
   options = {};
   options.min_component_faces = -1;
   EXPECT_THAT(message(options), HasSubstr("min_component_faces"));
+  options = {};
+  options.threads = 0;
+  EXPECT_THAT(message(options), HasSubstr("threads must be in [1, 256]"));
   TriangleMesh mesh = BackPlane();
   options = {};
   options.vote_threshold = 2;
