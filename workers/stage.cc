@@ -7,6 +7,7 @@
 #include "absl/strings/str_join.h"
 #include "core/util/status.h"
 #include "workers/build_model_stage.h"
+#include "workers/detect_rois_stage.h"
 #include "workers/fuse_mesh_stage.h"
 #include "workers/ingest_stage.h"
 #include "workers/localize_recording_stage.h"
@@ -25,6 +26,9 @@ const std::vector<StageInfo>& Stages() {
        RunBuildModel},
       {"fuse-mesh", "dense textured mesh of a scan: block TSDF fusion with the model's poses, marching cubes; PLY + glTF",
        RunFuseMesh},
+      {"detect-rois",
+       "the ROIs' reference images found in a scan's HD video: SIFT + homography, look-alike contest, temporal filter",
+       RunDetectRois},
       {"project-rois",
        "2D ROI polygons of a scan's frames voted onto the mesh faces (visibility by ray casting), manual 3D ROIs: "
        "per-face ROI labels, ROI areas and components, the labelled mesh",
