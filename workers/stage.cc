@@ -12,6 +12,7 @@
 #include "workers/ingest_stage.h"
 #include "workers/localize_recording_stage.h"
 #include "workers/map_gaze_stage.h"
+#include "workers/project_rois_stage.h"
 #include "workers/study_saliency_stage.h"
 
 namespace a3d::workers {
@@ -28,6 +29,10 @@ const std::vector<StageInfo>& Stages() {
       {"detect-rois",
        "the ROIs' reference images found in a scan's HD video: SIFT + homography, look-alike contest, temporal filter",
        RunDetectRois},
+      {"project-rois",
+       "2D ROI polygons of a scan's frames voted onto the mesh faces (visibility by ray casting), manual 3D ROIs: "
+       "per-face ROI labels, ROI areas and components, the labelled mesh",
+       RunProjectRois},
       {"localize-recording",
        "every scene frame of an ETG recording localized in the model: TUM trajectory, per-frame status, report",
        RunLocalizeRecording},
