@@ -1,5 +1,6 @@
 #include "workers/detect_rois_stage.h"
 
+#include <algorithm>
 #include <chrono>
 #include <map>
 
@@ -195,6 +196,11 @@ absl::StatusOr<StageResult> RunDetectRois(const StageContext& context) {
   A3D_RETURN_IF_ERROR(WriteFileAtomically(context.output_dir / "report.json", report.dump(2) + "\n"));
   StageResult result;
   result.summary = report;
+  result.headline = absl::StrFormat("%d detections of %d ROIs in %d frames (%.2f fps)%s", tables.kept_count,
+                                    std::count_if(tables.per_roi.begin(), tables.per_roi.end(),
+                                                  [](const auto& e) { return e.second["detections"].template get<int64_t>() > 0; }),
+                                    frames_done, detect_s > 0 ? frames_done / detect_s : 0.0,
+                                    warnings.empty() ? "" : absl::StrCat("; ", warnings.size(), " warning(s), see report.json"));
   result.outputs = {{"detections", "detections.csv"}, {"rejected", "rejected.csv"}, {"summary", "report.json"}};
   return result;
 }
