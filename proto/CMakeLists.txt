@@ -1,7 +1,7 @@
 # proto/: the versioned API contract (attention3d.v1). Generated C++ (messages + gRPC stubs)
 # is target a3d_proto, which only server/, workers/ and client/ may link; core/ never does.
 find_program(A3D_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
-set(A3D_PROTO_FILES common studies blobs jobs capture access analytics)
+set(A3D_PROTO_FILES common studies blobs jobs capture access analytics rois)
 set(A3D_PROTO_SOURCES)
 set(A3D_PROTO_GENERATED_DIR ${CMAKE_CURRENT_BINARY_DIR}/generated)
 file(MAKE_DIRECTORY ${A3D_PROTO_GENERATED_DIR})

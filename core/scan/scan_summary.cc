@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <system_error>
 
 #include <opencv2/core.hpp>
@@ -63,6 +64,26 @@ ImageInfo InfoOf(const std::string& path, const cv::Mat& image) {
   return ImageInfo{path, image.cols, image.rows, image.channels(),
                    static_cast<int>(image.elemSize1() * 8)};
 }
+
+}  // namespace
+
+absl::StatusOr<ImageInfo> ProbeEncodedImage(std::string_view bytes, const std::string& name) {
+  if (bytes.empty()) return absl::DataLossError(absl::StrCat(name, ": cannot decode image: the file is empty"));
+  if (bytes.size() > static_cast<size_t>(std::numeric_limits<int>::max())) {
+    return absl::DataLossError(absl::StrCat(name, ": cannot decode image: larger than 2 GiB"));
+  }
+  cv::Mat image;
+  try {
+    const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));
+    image = cv::imdecode(buffer, cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception& e) {
+    return absl::DataLossError(absl::StrCat(name, ": cannot decode image: ", e.what()));
+  }
+  if (image.empty()) return absl::DataLossError(absl::StrCat(name, ": cannot decode image (not a PNG, JPEG or other image format)"));
+  return InfoOf(name, image);
+}
+
+namespace {
 
 DepthRange ComputeDepthRange(const std::string& path, const cv::Mat& depth, double depth_scale) {
   std::vector<uint16_t> valid;

@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -38,6 +39,11 @@ struct ImageInfo {
   int channels = 0;
   int bits_per_channel = 0;  // 8, 16 or 32
 };
+
+// The size and format of an encoded image (PNG, JPEG, any format OpenCV decodes) held in
+// memory, e.g. an uploaded ROI reference image; DataLoss naming `name` when the bytes are not
+// a decodable image.
+absl::StatusOr<ImageInfo> ProbeEncodedImage(std::string_view bytes, const std::string& name);
 
 // Over the valid (non-zero) pixels of one depth image, in metres.
 struct DepthRange {

@@ -90,6 +90,20 @@ TEST(SummarizeScanTest, UndecodableImageIsDataLoss) {
   ExpectErrorAt(SummarizeScan(*scan).status(), absl::StatusCode::kDataLoss, written.rgb[0].path, 0);
 }
 
+TEST(ProbeEncodedImageTest, SizeOfAPngAndDataLossForOtherBytes) {
+  TempDir dir;
+  testing::WriteColourPng(dir / "front.png", 8, 6);
+  const absl::StatusOr<ImageInfo> info = ProbeEncodedImage(testing::ReadTextFile(dir / "front.png"), "front.png");
+  ASSERT_TRUE(info.ok()) << info.status();
+  EXPECT_EQ(info->width, 8);
+  EXPECT_EQ(info->height, 6);
+  EXPECT_EQ(info->channels, 3);
+  const absl::Status text = ProbeEncodedImage("not an image", "side.png").status();
+  EXPECT_EQ(text.code(), absl::StatusCode::kDataLoss);
+  EXPECT_NE(text.message().find("side.png"), std::string::npos) << text;
+  EXPECT_EQ(ProbeEncodedImage("", "empty.png").status().code(), absl::StatusCode::kDataLoss);
+}
+
 TEST(SummarizeScanTest, HdStreamIsSummarised) {
   TempDir dir;
   ASSERT_TRUE(WriteTumScan(testing::MakeSyntheticScan(24, true), dir.path()).ok());

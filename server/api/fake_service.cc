@@ -311,6 +311,98 @@ absl::StatusOr<pb::ListModelsResponse> FakeService::ListModels(const Principal& 
   return pb::ListModelsResponse();
 }
 
+absl::StatusOr<pb::RoiDefinitions> FakeService::SetRoiDefinitions(const Principal& p, const pb::SetRoiDefinitionsRequest& r) {
+  A3D_FAKE_ENTER("SetRoiDefinitions", p, r);
+  pb::RoiDefinitions response;
+  *response.mutable_study_id() = r.study_id();
+  return response;
+}
+
+absl::StatusOr<pb::RoiDefinitions> FakeService::GetRoiDefinitions(const Principal& p, const pb::GetRoiDefinitionsRequest& r) {
+  A3D_FAKE_ENTER("GetRoiDefinitions", p, r);
+  pb::RoiDefinitions response;
+  *response.mutable_study_id() = r.study_id();
+  return response;
+}
+
+absl::StatusOr<pb::Roi> FakeService::GetRoi(const Principal& p, const pb::GetRoiRequest& r) {
+  A3D_FAKE_ENTER("GetRoi", p, r);
+  pb::Roi response;
+  *response.mutable_id() = r.roi_id();
+  response.set_name("cereal_a");
+  return response;
+}
+
+absl::StatusOr<pb::RoiDefinitions> FakeService::PutRoi(const Principal& p, const pb::PutRoiRequest& r) {
+  A3D_FAKE_ENTER("PutRoi", p, r);
+  pb::RoiDefinitions response;
+  *response.mutable_study_id() = r.study_id();
+  return response;
+}
+
+absl::StatusOr<pb::RoiDefinitions> FakeService::DeleteRoi(const Principal& p, const pb::DeleteRoiRequest& r) {
+  A3D_FAKE_ENTER("DeleteRoi", p, r);
+  pb::RoiDefinitions response;
+  *response.mutable_study_id() = r.study_id();
+  return response;
+}
+
+absl::StatusOr<pb::RoiDefinitions> FakeService::DeleteRoiDefinitions(const Principal& p, const pb::DeleteRoiDefinitionsRequest& r) {
+  A3D_FAKE_ENTER("DeleteRoiDefinitions", p, r);
+  pb::RoiDefinitions response;
+  *response.mutable_study_id() = r.study_id();
+  return response;
+}
+
+absl::StatusOr<pb::ModelRois> FakeService::ListModelRois(const Principal& p, const pb::ListModelRoisRequest& r) {
+  A3D_FAKE_ENTER("ListModelRois", p, r);
+  pb::ModelRois response;
+  *response.mutable_model_id() = r.model_id();
+  return response;
+}
+
+absl::StatusOr<pb::ModelRois> FakeService::ReplaceModelRois(const Principal& p, const pb::ReplaceModelRoisRequest& r) {
+  A3D_FAKE_ENTER("ReplaceModelRois", p, r);
+  pb::ModelRois response;
+  *response.mutable_model_id() = r.model_id();
+  return response;
+}
+
+absl::StatusOr<pb::ModelRois> FakeService::DeleteModelRoi(const Principal& p, const pb::DeleteModelRoiRequest& r) {
+  A3D_FAKE_ENTER("DeleteModelRoi", p, r);
+  pb::ModelRois response;
+  *response.mutable_model_id() = r.model_id();
+  return response;
+}
+
+absl::StatusOr<pb::ModelRois> FakeService::DeleteModelRois(const Principal& p, const pb::DeleteModelRoisRequest& r) {
+  A3D_FAKE_ENTER("DeleteModelRois", p, r);
+  pb::ModelRois response;
+  *response.mutable_model_id() = r.model_id();
+  return response;
+}
+
+absl::StatusOr<pb::ScanRoiPolygons> FakeService::SetScanRoiPolygons(const Principal& p, const pb::SetScanRoiPolygonsRequest& r) {
+  A3D_FAKE_ENTER("SetScanRoiPolygons", p, r);
+  pb::ScanRoiPolygons response;
+  *response.mutable_scan_id() = r.scan_id();
+  return response;
+}
+
+absl::StatusOr<pb::ScanRoiPolygons> FakeService::GetScanRoiPolygons(const Principal& p, const pb::GetScanRoiPolygonsRequest& r) {
+  A3D_FAKE_ENTER("GetScanRoiPolygons", p, r);
+  pb::ScanRoiPolygons response;
+  *response.mutable_scan_id() = r.scan_id();
+  return response;
+}
+
+absl::StatusOr<pb::ScanRoiPolygons> FakeService::DeleteScanRoiPolygons(const Principal& p, const pb::DeleteScanRoiPolygonsRequest& r) {
+  A3D_FAKE_ENTER("DeleteScanRoiPolygons", p, r);
+  pb::ScanRoiPolygons response;
+  *response.mutable_scan_id() = r.scan_id();
+  return response;
+}
+
 absl::StatusOr<pb::Upload> FakeService::CreateUpload(const Principal& p, const pb::CreateUploadRequest& r) {
   A3D_FAKE_ENTER("CreateUpload", p, r);
   std::lock_guard<std::mutex> lock(mutex_);

@@ -13,6 +13,7 @@
 #include "attention3d/v1/blobs.grpc.pb.h"
 #include "attention3d/v1/capture.grpc.pb.h"
 #include "attention3d/v1/jobs.grpc.pb.h"
+#include "attention3d/v1/rois.grpc.pb.h"
 #include "attention3d/v1/studies.grpc.pb.h"
 #include "core/util/status.h"
 #include "server/api/bearer_token.h"
@@ -98,6 +99,27 @@ class StudyGrpc final : public pb::StudyService::Service {
   A3D_GRPC_UNARY(StudyService, CreateRoi, CreateRoiRequest, RoiDefinition)
   A3D_GRPC_UNARY(StudyService, ListRois, ListRoisRequest, ListRoisResponse)
   A3D_GRPC_UNARY(StudyService, ListModels, ListModelsRequest, ListModelsResponse)
+
+ private:
+  Core& core_;
+};
+
+class RoiGrpc final : public pb::RoiService::Service {
+ public:
+  explicit RoiGrpc(Core& core) : core_(core) {}
+  A3D_GRPC_UNARY(RoiService, SetRoiDefinitions, SetRoiDefinitionsRequest, RoiDefinitions)
+  A3D_GRPC_UNARY(RoiService, GetRoiDefinitions, GetRoiDefinitionsRequest, RoiDefinitions)
+  A3D_GRPC_UNARY(RoiService, GetRoi, GetRoiRequest, Roi)
+  A3D_GRPC_UNARY(RoiService, PutRoi, PutRoiRequest, RoiDefinitions)
+  A3D_GRPC_UNARY(RoiService, DeleteRoi, DeleteRoiRequest, RoiDefinitions)
+  A3D_GRPC_UNARY(RoiService, DeleteRoiDefinitions, DeleteRoiDefinitionsRequest, RoiDefinitions)
+  A3D_GRPC_UNARY(RoiService, ListModelRois, ListModelRoisRequest, ModelRois)
+  A3D_GRPC_UNARY(RoiService, ReplaceModelRois, ReplaceModelRoisRequest, ModelRois)
+  A3D_GRPC_UNARY(RoiService, DeleteModelRoi, DeleteModelRoiRequest, ModelRois)
+  A3D_GRPC_UNARY(RoiService, DeleteModelRois, DeleteModelRoisRequest, ModelRois)
+  A3D_GRPC_UNARY(RoiService, SetScanRoiPolygons, SetScanRoiPolygonsRequest, ScanRoiPolygons)
+  A3D_GRPC_UNARY(RoiService, GetScanRoiPolygons, GetScanRoiPolygonsRequest, ScanRoiPolygons)
+  A3D_GRPC_UNARY(RoiService, DeleteScanRoiPolygons, DeleteScanRoiPolygonsRequest, ScanRoiPolygons)
 
  private:
   Core& core_;
@@ -298,7 +320,8 @@ struct GrpcFrontEnd::Impl {
         workers(core),
         capture(core),
         access(core),
-        analytics(core) {}
+        analytics(core),
+        rois(core) {}
   Core core;
   StudyGrpc studies;
   BlobGrpc blobs;
@@ -307,6 +330,7 @@ struct GrpcFrontEnd::Impl {
   CaptureGrpc capture;
   AccessGrpc access;
   AnalyticsGrpc analytics;
+  RoiGrpc rois;
 };
 
 GrpcFrontEnd::GrpcFrontEnd(Service* service, RequestCounters* counters)
@@ -322,6 +346,7 @@ void GrpcFrontEnd::RegisterWith(grpc::ServerBuilder* builder) {
   builder->RegisterService(&impl_->capture);
   builder->RegisterService(&impl_->access);
   builder->RegisterService(&impl_->analytics);
+  builder->RegisterService(&impl_->rois);
 }
 
 void GrpcFrontEnd::BeginShutdown() { impl_->core.BeginShutdown(); }

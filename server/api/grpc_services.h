@@ -21,7 +21,7 @@ class GrpcFrontEnd {
   GrpcFrontEnd(const GrpcFrontEnd&) = delete;
   GrpcFrontEnd& operator=(const GrpcFrontEnd&) = delete;
 
-  // Registers the seven services; this object must outlive the server built from `builder`.
+  // Registers the eight services; this object must outlive the server built from `builder`.
   void RegisterWith(grpc::ServerBuilder* builder);
 
   // Open WatchJob streams end with UNAVAILABLE at their next wake-up (call before

@@ -69,6 +69,24 @@ Binder<Request> StringFromPath(std::string* (Request::*field)()) {
   };
 }
 
+// Two path ids: the first into `first`, the second into `second` (e.g. study and ROI); no query.
+template <typename Request, typename FirstId, typename SecondId>
+Binder<Request> TwoIdsFromPath(FirstId* (Request::*first)(), const char* first_name,
+                               SecondId* (Request::*second)(), const char* second_name) {
+  return [=](RestCall& call, Request& request) -> absl::Status {
+    A3D_RETURN_IF_ERROR(call.CheckQuery({}));
+    A3D_RETURN_IF_ERROR(BindPathId(call, 0, first_name, (request.*first)()));
+    return BindPathId(call, 1, second_name, (request.*second)());
+  };
+}
+
+// PUT /v1/studies/{id}/roi-definitions/{roi_id}: the ROI in the body, its id from the path.
+absl::Status BindPutRoi(RestCall& call, pb::PutRoiRequest& request) {
+  A3D_RETURN_IF_ERROR(call.CheckQuery({}));
+  A3D_RETURN_IF_ERROR(BindPathId(call, 0, "studyId", request.mutable_study_id()));
+  return BindPathId(call, 1, "roi.id", request.mutable_roi()->mutable_id());
+}
+
 // pageSize and pageToken into `request.page` (left unset when neither is given).
 template <typename Request>
 absl::Status BindPage(RestCall& call, Request& request) {
@@ -444,6 +462,49 @@ void AddRestRoutes(const RestRouteContext* c, RestRouter* router) {
   router->Add("GET", "/v1/studies/{id}/models",
               JsonRoute(c, Body::kNone, &S::ListModels,
                         IdFromPath(&pb::ListModelsRequest::mutable_study_id, "studyId")));
+
+  // ROIs (issue 8): a study's definitions, a model's 3D ROIs, a scan's manual polygons.
+  router->Add("PUT", "/v1/studies/{id}/roi-definitions",
+              JsonRoute(c, Body::kJson, &S::SetRoiDefinitions,
+                        IdFromPath(&pb::SetRoiDefinitionsRequest::mutable_study_id, "studyId")));
+  router->Add("GET", "/v1/studies/{id}/roi-definitions",
+              JsonRoute(c, Body::kNone, &S::GetRoiDefinitions,
+                        IdFromPath(&pb::GetRoiDefinitionsRequest::mutable_study_id, "studyId")));
+  router->Add("DELETE", "/v1/studies/{id}/roi-definitions",
+              JsonRoute(c, Body::kNone, &S::DeleteRoiDefinitions,
+                        IdFromPath(&pb::DeleteRoiDefinitionsRequest::mutable_study_id, "studyId")));
+  router->Add("GET", "/v1/studies/{id}/roi-definitions/{roi_id}",
+              JsonRoute(c, Body::kNone, &S::GetRoi,
+                        TwoIdsFromPath(&pb::GetRoiRequest::mutable_study_id, "studyId",
+                                       &pb::GetRoiRequest::mutable_roi_id, "roiId")));
+  router->Add("PUT", "/v1/studies/{id}/roi-definitions/{roi_id}",
+              JsonRoute(c, Body::kJson, &S::PutRoi, BindPutRoi));
+  router->Add("DELETE", "/v1/studies/{id}/roi-definitions/{roi_id}",
+              JsonRoute(c, Body::kNone, &S::DeleteRoi,
+                        TwoIdsFromPath(&pb::DeleteRoiRequest::mutable_study_id, "studyId",
+                                       &pb::DeleteRoiRequest::mutable_roi_id, "roiId")));
+  router->Add("GET", "/v1/models/{id}/rois",
+              JsonRoute(c, Body::kNone, &S::ListModelRois,
+                        IdFromPath(&pb::ListModelRoisRequest::mutable_model_id, "modelId")));
+  router->Add("PUT", "/v1/models/{id}/rois",
+              JsonRoute(c, Body::kJson, &S::ReplaceModelRois,
+                        IdFromPath(&pb::ReplaceModelRoisRequest::mutable_model_id, "modelId")));
+  router->Add("DELETE", "/v1/models/{id}/rois",
+              JsonRoute(c, Body::kNone, &S::DeleteModelRois,
+                        IdFromPath(&pb::DeleteModelRoisRequest::mutable_model_id, "modelId")));
+  router->Add("DELETE", "/v1/models/{id}/rois/{roi_id}",
+              JsonRoute(c, Body::kNone, &S::DeleteModelRoi,
+                        TwoIdsFromPath(&pb::DeleteModelRoiRequest::mutable_model_id, "modelId",
+                                       &pb::DeleteModelRoiRequest::mutable_roi_id, "roiId")));
+  router->Add("PUT", "/v1/scans/{id}/roi-polygons",
+              JsonRoute(c, Body::kJson, &S::SetScanRoiPolygons,
+                        IdFromPath(&pb::SetScanRoiPolygonsRequest::mutable_scan_id, "scanId")));
+  router->Add("GET", "/v1/scans/{id}/roi-polygons",
+              JsonRoute(c, Body::kNone, &S::GetScanRoiPolygons,
+                        IdFromPath(&pb::GetScanRoiPolygonsRequest::mutable_scan_id, "scanId")));
+  router->Add("DELETE", "/v1/scans/{id}/roi-polygons",
+              JsonRoute(c, Body::kNone, &S::DeleteScanRoiPolygons,
+                        IdFromPath(&pb::DeleteScanRoiPolygonsRequest::mutable_scan_id, "scanId")));
 
   router->Add("POST", "/v1/uploads", JsonRoute(c, Body::kJson, &S::CreateUpload));
   router->Add("GET", "/v1/uploads/{upload_id}",

@@ -177,6 +177,7 @@ absl::StatusOr<std::optional<pb::BlobRef>> ServiceImpl::MeshForJob(const pb::Job
 absl::Status ServiceImpl::ResolveJobInputs(const pb::Job& job, bool required,
                                            std::map<std::string, pb::BlobRef>* inputs) {
   const int64_t study_id = job.study_id().value();
+  if (job.type() == "detect-rois" || job.type() == "project-rois") return ResolveRoiJobInputs(job, required, inputs);
   if (job.type() == "fuse-mesh") {
     // Optional: without a model the worker fuses with the scan's own trajectory.
     A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> builds, SucceededDependencies(job, "build-model"));
@@ -214,7 +215,11 @@ absl::Status ServiceImpl::ResolveJobInputs(const pb::Job& job, bool required,
                                                         ": run localize-recording on it first"));
     }
     int64_t scan_id = 0;
-    A3D_ASSIGN_OR_RETURN(const std::optional<pb::BlobRef> mesh, MeshForJob(job, localization, &scan_id));
+    // The ROI-labelled mesh when project-rois ran for the model, so gaze hits carry ROI ids.
+    A3D_ASSIGN_OR_RETURN(std::optional<pb::BlobRef> mesh, LabelledMeshForJob(job, localization));
+    if (!mesh) {
+      A3D_ASSIGN_OR_RETURN(mesh, MeshForJob(job, localization, &scan_id));
+    }
     if (mesh) {
       (*inputs)["mesh"] = *mesh;
     } else if (required) {
@@ -224,6 +229,146 @@ absl::Status ServiceImpl::ResolveJobInputs(const pb::Job& job, bool required,
     }
   }
   return absl::OkStatus();
+}
+
+// ---------------------------------------------------------------------------- ROIs (issue 8)
+
+namespace {
+
+// Parameter `source` of project-rois: where its 2D polygons come from.
+absl::StatusOr<bool> ManualPolygonsParameter(const pb::Job& job) {
+  const auto& fields = job.parameters().fields();
+  const auto it = fields.find("source");
+  if (it == fields.end()) return false;
+  if (it->second.kind_case() == google::protobuf::Value::kStringValue) {
+    if (it->second.string_value() == "manual") return true;
+    if (it->second.string_value() == "auto") return false;
+  }
+  return absl::InvalidArgumentError("parameter 'source' must be \"auto\" (detect-rois' detections, the default) or "
+                                    "\"manual\" (the scan's uploaded polygons)");
+}
+
+}  // namespace
+
+// detect-rois: "definitions", the study's definitions folder. project-rois also takes the
+// model's "trajectory" (a build-model dependency's model, else the scan's newest), the scan's
+// "mesh" (a fuse-mesh dependency's, else the newest fused with that trajectory, else the
+// newest) and the 2D "polygons" (a detect-rois dependency's detections, else the scan's
+// newest; with source=manual the scan's uploaded polygons).
+absl::Status ServiceImpl::ResolveRoiJobInputs(const pb::Job& job, bool required,
+                                              std::map<std::string, pb::BlobRef>* inputs) {
+  const int64_t study_id = job.study_id().value();
+  const int64_t scan_id = job.subject().scan_id().value();
+  bool manual = false;
+  if (job.type() == "project-rois") {
+    A3D_ASSIGN_OR_RETURN(manual, ManualPolygonsParameter(job));
+  }
+  A3D_ASSIGN_OR_RETURN(const pb::RoiDefinitions definitions, LoadRoiDefinitions(study_id));
+  if (definitions.has_folder()) {
+    (*inputs)["definitions"] = definitions.folder();
+  } else if (required) {
+    return absl::FailedPreconditionError(absl::StrCat("no ROI definitions in study ", study_id,
+                                                      ": upload them with `a3d roi-definitions upload --study ", study_id,
+                                                      " FILE.json`"));
+  }
+  if (job.type() != "project-rois") return absl::OkStatus();
+
+  std::optional<pb::Model> model;
+  A3D_ASSIGN_OR_RETURN(const std::vector<pb::Model> models, StudyModels(study_id));
+  A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> builds, SucceededDependencies(job, "build-model"));
+  for (const pb::Job& build : builds) {
+    for (const pb::Model& candidate : models) {
+      if (!model && candidate.job_id().value() == build.id().value()) model = candidate;
+    }
+  }
+  for (const pb::Model& candidate : models) {
+    if (!model && candidate.scan_id().value() == scan_id) model = candidate;
+  }
+  const std::optional<pb::BlobRef> trajectory = model ? FileOf(model->files(), "trajectory") : std::nullopt;
+  if (trajectory) {
+    (*inputs)["trajectory"] = *trajectory;
+  } else if (required) {
+    return absl::FailedPreconditionError(absl::StrCat("no model of scan ", scan_id, ": run build-model on it first"));
+  }
+
+  std::optional<pb::BlobRef> mesh;
+  A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> fusions, SucceededDependencies(job, "fuse-mesh"));
+  for (const pb::Job& fusion : fusions) {
+    if (!mesh) mesh = FileOf(fusion.outputs(), "mesh");
+  }
+  if (!mesh) {
+    A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> all, SucceededJobs(study_id, "fuse-mesh"));
+    std::optional<pb::BlobRef> newest;
+    for (const pb::Job& fusion : all) {
+      const std::optional<pb::BlobRef> candidate = FileOf(fusion.outputs(), "mesh");
+      if (!candidate || fusion.subject().scan_id().value() != scan_id) continue;
+      const std::optional<pb::BlobRef> poses = FileOf(fusion.inputs(), "trajectory");
+      if (trajectory && poses && poses->sha256() == trajectory->sha256()) {
+        mesh = candidate;
+        break;
+      }
+      if (!newest) newest = candidate;
+    }
+    if (!mesh) mesh = newest;
+  }
+  if (mesh) {
+    (*inputs)["mesh"] = *mesh;
+  } else if (required) {
+    return absl::FailedPreconditionError(absl::StrCat("no mesh of scan ", scan_id, ": run fuse-mesh on it first"));
+  }
+
+  std::optional<pb::BlobRef> polygons;
+  if (manual) {
+    A3D_ASSIGN_OR_RETURN(const std::optional<pb::ScanRoiPolygons> uploaded, LoadScanRoiPolygons(scan_id));
+    if (uploaded) polygons = uploaded->csv();
+  } else {
+    A3D_ASSIGN_OR_RETURN(std::vector<pb::Job> detections, SucceededDependencies(job, "detect-rois"));
+    A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> all, SucceededJobs(study_id, "detect-rois"));
+    detections.insert(detections.end(), all.begin(), all.end());
+    for (const pb::Job& detection : detections) {
+      if (!polygons && SameSubject(detection.subject(), job.subject())) polygons = FileOf(detection.outputs(), "detections");
+    }
+  }
+  if (polygons) {
+    (*inputs)["polygons"] = *polygons;
+  } else if (required) {
+    return absl::FailedPreconditionError(
+        manual ? absl::StrCat("no manual ROI polygons of scan ", scan_id, ": upload them with `a3d rois polygons upload --scan ",
+                              scan_id, " FILE.csv` (or submit without source=manual to use detect-rois' detections)")
+               : absl::StrCat("no ROI detections of scan ", scan_id, ": run detect-rois on it first (or upload manual "
+                              "polygons with `a3d rois polygons upload` and submit with source=manual)"));
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::optional<pb::BlobRef>> ServiceImpl::LabelledMeshForJob(const pb::Job& job,
+                                                                           const std::optional<pb::Job>& localization) {
+  A3D_ASSIGN_OR_RETURN(const std::vector<pb::Model> models, StudyModels(job.study_id().value()));
+  std::optional<pb::Model> model;
+  if (localization && localization->inputs().count("model")) {
+    const std::string& folder = localization->inputs().at("model").sha256();
+    for (const pb::Model& candidate : models) {
+      const std::optional<pb::BlobRef> files = FileOf(candidate.files(), "model");
+      if (!model && files && files->sha256() == folder) model = candidate;
+    }
+  }
+  if (!model) {
+    A3D_ASSIGN_OR_RETURN(const int64_t scan_id, ScanIdParameter(job));
+    for (const pb::Model& candidate : models) {
+      if (!model && (scan_id == 0 || candidate.scan_id().value() == scan_id)) model = candidate;
+    }
+  }
+  const std::optional<pb::BlobRef> model_trajectory = model ? FileOf(model->files(), "trajectory") : std::nullopt;
+  // A project-rois dependency's, when it projected with that model's poses (or no model is known).
+  A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> projections, SucceededDependencies(job, "project-rois"));
+  for (const pb::Job& projection : projections) {
+    const std::optional<pb::BlobRef> mesh = FileOf(projection.outputs(), "mesh_rois");
+    const std::optional<pb::BlobRef> poses = FileOf(projection.inputs(), "trajectory");
+    if (mesh && (!model_trajectory || (poses && poses->sha256() == model_trajectory->sha256()))) return mesh;
+  }
+  if (!model) return std::optional<pb::BlobRef>();
+  A3D_ASSIGN_OR_RETURN(const pb::ModelRois rois, LoadModelRois(*model));
+  return FileOf(rois.files(), "mesh_rois");
 }
 
 }  // namespace a3d::server

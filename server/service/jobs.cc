@@ -18,7 +18,8 @@ namespace {
 // Stages the server knows how to queue; workers advertise which of them they run. Later
 // issues append here (and register the stage in workers/).
 const std::set<std::string>& KnownJobTypes() {
-  static const std::set<std::string> types = {"ingest", "build-model", "fuse-mesh", "localize-recording", "map-gaze"};
+  static const std::set<std::string> types = {"ingest",   "build-model", "fuse-mesh",  "localize-recording",
+                                              "map-gaze", "detect-rois", "project-rois"};
   return types;
 }
 
@@ -232,8 +233,9 @@ absl::StatusOr<pb::Job> ServiceImpl::SubmitJob(const Principal& principal, const
   if (request.type() == "build-model" && subject.subject_case() != pb::JobSubject::kScanId) {
     return absl::InvalidArgumentError("a build-model job works on a scan (set scanId)");
   }
-  if (request.type() == "fuse-mesh" && subject.subject_case() != pb::JobSubject::kScanId) {
-    return absl::InvalidArgumentError("a fuse-mesh job works on a scan (set scanId)");
+  if ((request.type() == "fuse-mesh" || request.type() == "detect-rois" || request.type() == "project-rois") &&
+      subject.subject_case() != pb::JobSubject::kScanId) {
+    return absl::InvalidArgumentError(absl::StrCat("a ", request.type(), " job works on a scan (set scanId)"));
   }
   if ((request.type() == "localize-recording" || request.type() == "map-gaze") &&
       subject.subject_case() != pb::JobSubject::kRecordingId) {
@@ -516,6 +518,7 @@ absl::Status ServiceImpl::OnJobSucceeded(const pb::Job& job, const pb::CompleteJ
     A3D_RETURN_IF_ERROR(insert.Run());
   }
   if (job.type() == "build-model") return RecordModel(job, request);
+  if (job.type() == "project-rois") return RecordModelRois(job, request);
   if (job.type() != "ingest") return absl::OkStatus();
   const char* table = job.subject().has_scan_id() ? "scans" : "recordings";
   const int64_t subject_id = job.subject().has_scan_id() ? job.subject().scan_id().value() : job.subject().recording_id().value();

@@ -149,10 +149,45 @@ CREATE TABLE capture_sessions (
 );
 )sql";
 
+// Version 2 (issue 8, docs/rois.md): the ROI definitions of a study (the lab's ids, names and
+// part images; roi_definition_sets holds the folder the jobs get as input "definitions"), the
+// 3D ROIs of a model and the manual 2D polygons of a scan.
+constexpr char kSchemaV2[] = R"sql(
+CREATE TABLE roi_definitions (
+  study_id INTEGER NOT NULL REFERENCES studies(id),
+  roi_id INTEGER NOT NULL,              -- the lab's id, > 0
+  name TEXT NOT NULL,
+  roi_json TEXT NOT NULL,               -- Roi
+  PRIMARY KEY (study_id, roi_id),
+  UNIQUE (study_id, name)
+);
+CREATE TABLE roi_definition_sets (
+  study_id INTEGER PRIMARY KEY REFERENCES studies(id),
+  folder_sha256 TEXT NOT NULL REFERENCES blobs(sha256),   -- FileTree: roi_definitions.json + images
+  json_sha256 TEXT NOT NULL REFERENCES blobs(sha256),     -- roi_definitions.json
+  updated_unix_ns INTEGER NOT NULL
+);
+CREATE TABLE model_rois (
+  model_id INTEGER PRIMARY KEY REFERENCES models(id),
+  study_id INTEGER NOT NULL REFERENCES studies(id),
+  source INTEGER NOT NULL,              -- attention3d.v1.RoiSource
+  job_id INTEGER REFERENCES jobs(id),
+  rois_json TEXT NOT NULL,              -- ModelRois
+  updated_unix_ns INTEGER NOT NULL
+);
+CREATE TABLE scan_roi_polygons (
+  scan_id INTEGER PRIMARY KEY REFERENCES scans(id),
+  study_id INTEGER NOT NULL REFERENCES studies(id),
+  csv_sha256 TEXT NOT NULL REFERENCES blobs(sha256),
+  polygons_json TEXT NOT NULL,          -- ScanRoiPolygons
+  updated_unix_ns INTEGER NOT NULL
+);
+)sql";
+
 }  // namespace
 
 const std::vector<std::string>& SchemaMigrations() {
-  static const std::vector<std::string> migrations = {kSchemaV1};
+  static const std::vector<std::string> migrations = {kSchemaV1, kSchemaV2};
   return migrations;
 }
 

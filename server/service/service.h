@@ -23,6 +23,7 @@
 #include "attention3d/v1/blobs.pb.h"
 #include "attention3d/v1/capture.pb.h"
 #include "attention3d/v1/jobs.pb.h"
+#include "attention3d/v1/rois.pb.h"
 #include "attention3d/v1/studies.pb.h"
 
 namespace a3d::server {
@@ -108,6 +109,26 @@ class Service {
   virtual absl::StatusOr<pb::RoiDefinition> CreateRoi(const Principal&, const pb::CreateRoiRequest&) = 0;
   virtual absl::StatusOr<pb::ListRoisResponse> ListRois(const Principal&, const pb::ListRoisRequest&) = 0;
   virtual absl::StatusOr<pb::ListModelsResponse> ListModels(const Principal&, const pb::ListModelsRequest&) = 0;
+
+  // ------------------------------------------------------------------ ROIs (rois.cc, docs/rois.md)
+  // The study's ROI definitions: replaced all at once from an uploaded folder, or one ROI at
+  // a time. Every change validates the whole set (ids, names, parts, decodable images) and
+  // writes the folder the jobs get as input "definitions".
+  virtual absl::StatusOr<pb::RoiDefinitions> SetRoiDefinitions(const Principal&, const pb::SetRoiDefinitionsRequest&) = 0;
+  virtual absl::StatusOr<pb::RoiDefinitions> GetRoiDefinitions(const Principal&, const pb::GetRoiDefinitionsRequest&) = 0;
+  virtual absl::StatusOr<pb::Roi> GetRoi(const Principal&, const pb::GetRoiRequest&) = 0;
+  virtual absl::StatusOr<pb::RoiDefinitions> PutRoi(const Principal&, const pb::PutRoiRequest&) = 0;
+  virtual absl::StatusOr<pb::RoiDefinitions> DeleteRoi(const Principal&, const pb::DeleteRoiRequest&) = 0;
+  virtual absl::StatusOr<pb::RoiDefinitions> DeleteRoiDefinitions(const Principal&, const pb::DeleteRoiDefinitionsRequest&) = 0;
+  // The 3D ROIs of a model: recorded from a succeeded project-rois job, or uploaded.
+  virtual absl::StatusOr<pb::ModelRois> ListModelRois(const Principal&, const pb::ListModelRoisRequest&) = 0;
+  virtual absl::StatusOr<pb::ModelRois> ReplaceModelRois(const Principal&, const pb::ReplaceModelRoisRequest&) = 0;
+  virtual absl::StatusOr<pb::ModelRois> DeleteModelRoi(const Principal&, const pb::DeleteModelRoiRequest&) = 0;
+  virtual absl::StatusOr<pb::ModelRois> DeleteModelRois(const Principal&, const pb::DeleteModelRoisRequest&) = 0;
+  // Manual 2D polygons of a scan (project-rois' input with source=manual).
+  virtual absl::StatusOr<pb::ScanRoiPolygons> SetScanRoiPolygons(const Principal&, const pb::SetScanRoiPolygonsRequest&) = 0;
+  virtual absl::StatusOr<pb::ScanRoiPolygons> GetScanRoiPolygons(const Principal&, const pb::GetScanRoiPolygonsRequest&) = 0;
+  virtual absl::StatusOr<pb::ScanRoiPolygons> DeleteScanRoiPolygons(const Principal&, const pb::DeleteScanRoiPolygonsRequest&) = 0;
 
   // ------------------------------------------------------------------ blobs
   virtual absl::StatusOr<pb::Upload> CreateUpload(const Principal&, const pb::CreateUploadRequest&) = 0;

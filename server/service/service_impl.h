@@ -55,6 +55,19 @@ class ServiceImpl final : public Service {
   absl::StatusOr<pb::ListRoisResponse> ListRois(const Principal&, const pb::ListRoisRequest&) override;
   absl::StatusOr<pb::ListModelsResponse> ListModels(const Principal&, const pb::ListModelsRequest&) override;
 
+  absl::StatusOr<pb::RoiDefinitions> SetRoiDefinitions(const Principal&, const pb::SetRoiDefinitionsRequest&) override;
+  absl::StatusOr<pb::RoiDefinitions> GetRoiDefinitions(const Principal&, const pb::GetRoiDefinitionsRequest&) override;
+  absl::StatusOr<pb::Roi> GetRoi(const Principal&, const pb::GetRoiRequest&) override;
+  absl::StatusOr<pb::RoiDefinitions> PutRoi(const Principal&, const pb::PutRoiRequest&) override;
+  absl::StatusOr<pb::RoiDefinitions> DeleteRoi(const Principal&, const pb::DeleteRoiRequest&) override;
+  absl::StatusOr<pb::RoiDefinitions> DeleteRoiDefinitions(const Principal&, const pb::DeleteRoiDefinitionsRequest&) override;
+  absl::StatusOr<pb::ModelRois> ListModelRois(const Principal&, const pb::ListModelRoisRequest&) override;
+  absl::StatusOr<pb::ModelRois> ReplaceModelRois(const Principal&, const pb::ReplaceModelRoisRequest&) override;
+  absl::StatusOr<pb::ModelRois> DeleteModelRoi(const Principal&, const pb::DeleteModelRoiRequest&) override;
+  absl::StatusOr<pb::ModelRois> DeleteModelRois(const Principal&, const pb::DeleteModelRoisRequest&) override;
+  absl::StatusOr<pb::ScanRoiPolygons> SetScanRoiPolygons(const Principal&, const pb::SetScanRoiPolygonsRequest&) override;
+  absl::StatusOr<pb::ScanRoiPolygons> GetScanRoiPolygons(const Principal&, const pb::GetScanRoiPolygonsRequest&) override;
+  absl::StatusOr<pb::ScanRoiPolygons> DeleteScanRoiPolygons(const Principal&, const pb::DeleteScanRoiPolygonsRequest&) override;
   absl::StatusOr<pb::Upload> CreateUpload(const Principal&, const pb::CreateUploadRequest&) override;
   absl::StatusOr<pb::Upload> GetUpload(const Principal&, const pb::GetUploadRequest&) override;
   absl::StatusOr<pb::Upload> AppendUpload(const Principal&, const pb::UploadChunk&) override;
@@ -156,6 +169,25 @@ class ServiceImpl final : public Service {
   absl::StatusOr<std::optional<pb::Job>> LocalizationForJob(const pb::Job& job);
   absl::StatusOr<std::optional<pb::BlobRef>> MeshForJob(const pb::Job& job, const std::optional<pb::Job>& localization,
                                                         int64_t* scan_id);
+  // ROIs (rois.cc; mu_ held unless said otherwise).
+  absl::StatusOr<pb::BlobRef> StoreBytesLocked(const std::string& bytes, int64_t study_id, const std::string& media_type);
+  absl::StatusOr<pb::RoiDefinitions> LoadRoiDefinitions(int64_t study_id);
+  // Checks the whole set and replaces the study's definitions with it in one transaction:
+  // the rows, roi_definitions.json and the folder (an empty set removes them).
+  absl::StatusOr<pb::RoiDefinitions> StoreRoiDefinitions(int64_t study_id, const std::vector<pb::Roi>& rois);
+  // Decodes every part's image, setting width and height; InvalidArgument naming the ROI,
+  // the part and the file otherwise (mu_ NOT held: reads the blobs).
+  absl::Status ProbeRoiImages(std::vector<pb::Roi>* rois);
+  absl::StatusOr<pb::Model> LoadModel(int64_t model_id);
+  absl::StatusOr<pb::ModelRois> LoadModelRois(const pb::Model& model);
+  absl::Status SaveModelRois(const pb::ModelRois& rois);  // no files: removes the row
+  absl::Status RecordModelRois(const pb::Job& job, const pb::CompleteJobRequest& request);
+  absl::StatusOr<std::optional<pb::ScanRoiPolygons>> LoadScanRoiPolygons(int64_t scan_id);
+  // Inputs of detect-rois and project-rois (job_inputs.cc).
+  absl::Status ResolveRoiJobInputs(const pb::Job& job, bool required, std::map<std::string, pb::BlobRef>* inputs);
+  // map-gaze's ROI-labelled mesh: a project-rois dependency's mesh_rois, else that of the model
+  // the recording was localized in (or of the scan `scan_id` names, or the study's newest).
+  absl::StatusOr<std::optional<pb::BlobRef>> LabelledMeshForJob(const pb::Job& job, const std::optional<pb::Job>& localization);
   // Fails a queued job that can never run (mu_ held, in a transaction), and its dependents.
   absl::Status FailQueuedJob(const pb::Job& job, const std::string& error);
   void NotifyJobChange();
