@@ -28,7 +28,7 @@ target_link_libraries(a3d_server_api
 target_compile_options(a3d_server_api PRIVATE -Wall -Wextra -Wno-unused-parameter)
 
 a3d_test(NAME server_api_test
-  SOURCES api_test.cc api_grpc_test.cc fake_service.cc
+  SOURCES api_test.cc api_grpc_test.cc api_rois_test.cc fake_service.cc
   DEPS a3d_server_api nlohmann_json::nlohmann_json)
 
 # The a3d-server program itself (defined in server/CMakeLists.txt once the real service exists).

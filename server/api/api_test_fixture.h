@@ -17,6 +17,7 @@
 #include "attention3d/v1/blobs.grpc.pb.h"
 #include "attention3d/v1/capture.grpc.pb.h"
 #include "attention3d/v1/jobs.grpc.pb.h"
+#include "attention3d/v1/rois.grpc.pb.h"
 #include "attention3d/v1/studies.grpc.pb.h"
 #include "proto/rpc/channel.h"
 #include "server/api/api_server.h"
