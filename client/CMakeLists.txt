@@ -7,9 +7,10 @@ target_link_libraries(a3d_client_commands PUBLIC a3d_importers a3d_scan PRIVATE 
 # whole command line as a function (a3d_cli.h) so tests run it in-process.
 add_library(a3d_server_commands STATIC
   cli_args.cc cli_text.cc command_helpers.cc server_connection.cc
-  access_commands.cc study_commands.cc upload_commands.cc job_commands.cc result_commands.cc)
+  access_commands.cc study_commands.cc upload_commands.cc job_commands.cc result_commands.cc roi_commands.cc)
 target_include_directories(a3d_server_commands PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(a3d_server_commands PUBLIC a3d_rpc a3d_proto PRIVATE a3d_importers a3d_capture fmt::fmt)
+target_link_libraries(a3d_server_commands PUBLIC a3d_rpc a3d_proto
+  PRIVATE a3d_importers a3d_capture fmt::fmt nlohmann_json::nlohmann_json)
 target_compile_options(a3d_server_commands PRIVATE -Wall -Wextra -Wno-unused-parameter)
 
 add_library(a3d_cli STATIC a3d_cli.cc)

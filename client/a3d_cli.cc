@@ -66,6 +66,7 @@ class CommandLine {
     AddStudyCommands();
     AddCaptureCommands();
     AddUploadCommands();
+    AddRoiCommands();
     AddJobCommands();
     AddResultCommands();
     // Set last: CLI11 copies the footer into subcommands created after it.
@@ -354,6 +355,76 @@ class CommandLine {
     get->add_option("--out", out_, "File to write")->required()->type_name("FILE");
   }
 
+  // ROIs (issue 8, docs/rois.md): a study's definitions, a model's 3D ROIs, a scan's manual polygons.
+  void AddRoiCommands() {
+    CLI::App* definitions = Noun("roi-definitions", "Upload, list and delete a study's ROI definitions (names + reference images)");
+    CLI::App* upload = Verb(definitions, "upload",
+                            "Upload FILE.json (docs/rois.md) and the images it names; replaces the study's definitions",
+                            [this](const CommandContext& ctx) { return RoiDefinitionsUpload(ctx, study_id_, path_); });
+    AddStudy(upload);
+    AddPositional(upload, "FILE", path_, "roi_definitions.json; image paths are relative to its folder");
+    CLI::App* list = Verb(definitions, "list", "List a study's ROI definitions",
+                          [this](const CommandContext& ctx) { return RoiDefinitionsList(ctx, study_id_); });
+    AddStudy(list);
+    CLI::App* remove = Verb(definitions, "delete", "Delete one ROI definition (ROI_ID) or all of them (--all)",
+                            [this](const CommandContext& ctx) -> absl::Status {
+                              A3D_RETURN_IF_ERROR(OneRoiOrAll());
+                              return RoiDefinitionsDelete(ctx, study_id_, id_);
+                            });
+    AddStudy(remove);
+    AddRoiIdOrAll(remove);
+
+    CLI::App* rois = Noun("rois", "List, replace and delete the 3D ROIs of a model");
+    CLI::App* rois_list = Verb(rois, "list", "List a model's ROIs: faces, area, centroid, source (auto / manual)",
+                               [this](const CommandContext& ctx) { return ModelRoisList(ctx, model_rois_.model_id); });
+    AddModel(rois_list);
+    CLI::App* replace = Verb(rois, "replace", "Replace a model's ROIs with a manual set (roi_faces.csv + rois.json)",
+                             [this](const CommandContext& ctx) {
+                               model_rois_.roi_faces = faces_;
+                               model_rois_.rois = rois_json_;
+                               model_rois_.mesh_rois = mesh_;
+                               return ModelRoisReplace(ctx, model_rois_);
+                             });
+    AddModel(replace);
+    replace->add_option("--faces", faces_, "face_id,roi_id CSV (project-rois' roi_faces.csv)")->required()->type_name("FILE");
+    replace->add_option("--rois", rois_json_, "rois.json (project-rois' format)")->required()->type_name("FILE");
+    replace->add_option("--mesh", mesh_, "The mesh with per-face roi_id (PLY), for map-gaze")->type_name("FILE");
+    CLI::App* rois_delete = Verb(rois, "delete", "Delete one ROI of a model (ROI_ID) or all of them (--all)",
+                                 [this](const CommandContext& ctx) -> absl::Status {
+                                   A3D_RETURN_IF_ERROR(OneRoiOrAll());
+                                   return ModelRoisDelete(ctx, model_rois_.model_id, id_);
+                                 });
+    AddModel(rois_delete);
+    AddRoiIdOrAll(rois_delete);
+
+    CLI::App* polygons = Noun("roi-polygons", "Upload, show and delete a scan's manual 2D ROI polygons");
+    CLI::App* polygons_upload = Verb(polygons, "upload",
+                                     "Upload FILE.csv (detections.csv columns); project-rois uses it with --param source=manual",
+                                     [this](const CommandContext& ctx) { return RoiPolygonsUpload(ctx, scan_id_, path_); });
+    AddScan(polygons_upload);
+    AddPositional(polygons_upload, "FILE", path_, "CSV: frame_index,timestamp_ns,roi_id,polygon_px[,part,score,inliers]");
+    CLI::App* polygons_show = Verb(polygons, "show", "Show a scan's manual polygons",
+                                   [this](const CommandContext& ctx) { return RoiPolygonsShow(ctx, scan_id_); });
+    AddScan(polygons_show);
+    CLI::App* polygons_delete = Verb(polygons, "delete", "Delete a scan's manual polygons",
+                                     [this](const CommandContext& ctx) { return RoiPolygonsDelete(ctx, scan_id_); });
+    AddScan(polygons_delete);
+  }
+  void AddModel(CLI::App* command) {
+    command->add_option("--model", model_rois_.model_id, "Model id (a3d model list)")->check(Positive())->type_name("ID")->required();
+  }
+  void AddScan(CLI::App* command) {
+    command->add_option("--scan", scan_id_, "Scan id")->check(Positive())->type_name("ID")->required();
+  }
+  void AddRoiIdOrAll(CLI::App* command) {
+    command->add_option("ROI_ID", id_, "The ROI's id")->check(Positive())->type_name("");
+    command->add_flag("--all", all_, "Every one of them");
+  }
+  absl::Status OneRoiOrAll() const {
+    if ((id_ > 0) == all_) return UsageError("give exactly one of ROI_ID or --all");
+    return absl::OkStatus();
+  }
+
   void AddJobCommands() {
     CLI::App* job = Noun("job", "Submit, list, watch and cancel processing jobs");
     CLI::App* submit = Verb(job, "submit", "Submit a job about a scan, a recording or a whole study",
@@ -362,7 +433,7 @@ class CommandLine {
                               return JobSubmit(ctx, submit_);
                             });
     AddPositional(submit, "TYPE", submit_.type,
-                  "Stage to run: ingest, build-model, fuse-mesh, localize-recording, map-gaze");
+                  "Stage to run: ingest, build-model, fuse-mesh, localize-recording, map-gaze, detect-rois, project-rois");
     submit->add_option("--scan", submit_.scan_id, "The scan the job is about")->check(Positive())->type_name("ID");
     submit->add_option("--recording", submit_.recording_id, "The recording the job is about")
         ->check(Positive())->type_name("ID");
@@ -466,6 +537,12 @@ class CommandLine {
   std::vector<std::string> images_;
   TokenCreateArgs token_;
   RoiAddArgs roi_;
+  ModelRoisReplaceArgs model_rois_;
+  int64_t scan_id_ = 0;
+  bool all_ = false;
+  std::string faces_;
+  std::string rois_json_;
+  std::string mesh_;
   UploadScanArgs upload_scan_;
   UploadRecordingArgs upload_recording_;
   UploadFileArgs upload_file_;

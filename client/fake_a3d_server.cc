@@ -1,13 +1,18 @@
 #include "client/fake_a3d_server.h"
 
+#include <algorithm>
 #include <chrono>
 
 #include "attention3d/v1/access.grpc.pb.h"
 #include "attention3d/v1/analytics.grpc.pb.h"
 #include "attention3d/v1/blobs.grpc.pb.h"
 #include "attention3d/v1/jobs.grpc.pb.h"
+#include "attention3d/v1/rois.grpc.pb.h"
 #include "attention3d/v1/studies.grpc.pb.h"
 #include "core/util/sha256.h"
+#include "proto/rpc/blob_transfer.h"
+
+#include <nlohmann/json.hpp>
 
 namespace a3d::client::testing {
 
@@ -397,6 +402,154 @@ class Analytics final : public pb::AnalyticsService::Service {
   std::shared_ptr<FakeA3dState> state_;
 };
 
+class Rois final : public pb::RoiService::Service {
+ public:
+  explicit Rois(std::shared_ptr<FakeA3dState> state) : state_(std::move(state)) {}
+
+  Status SetRoiDefinitions(ServerContext* context, const pb::SetRoiDefinitionsRequest* request,
+                           pb::RoiDefinitions* response) override {
+    FAKE_AUTHENTICATE(context);
+    std::lock_guard lock(state_->mutex);
+    const int64_t study = request->study_id().value();
+    if (!HasStudy(*state_, study)) return NoStudy(study);
+    auto tree = rpc::ParseTree(state_->blobs[request->folder().sha256()]);
+    if (!tree.ok()) return Status(StatusCode::INVALID_ARGUMENT, std::string(tree.status().message()));
+    std::map<std::string, pb::BlobRef> files;
+    for (const pb::TreeEntry& entry : tree->entries()) files[entry.path()] = entry.blob();
+    if (!files.count("roi_definitions.json")) return Status(StatusCode::INVALID_ARGUMENT, "no roi_definitions.json");
+    const nlohmann::json json = nlohmann::json::parse(state_->blobs[files["roi_definitions.json"].sha256()], nullptr, false);
+    if (json.is_discarded()) return Status(StatusCode::INVALID_ARGUMENT, "roi_definitions.json: not valid JSON");
+    pb::RoiDefinitions definitions;
+    definitions.mutable_study_id()->set_value(study);
+    *definitions.mutable_folder() = request->folder();
+    for (const nlohmann::json& entry : json["rois"]) {
+      pb::Roi* roi = definitions.add_rois();
+      roi->mutable_id()->set_value(entry["id"].get<int64_t>());
+      roi->set_name(entry["name"].get<std::string>());
+      for (const nlohmann::json& part : entry["parts"]) {
+        pb::RoiPart* stored = roi->add_parts();
+        stored->set_part(part["part"].get<int>());
+        stored->set_image(part["image"].get<std::string>());
+        *stored->mutable_blob() = files[stored->image()];
+      }
+    }
+    state_->roi_definitions[study] = definitions;
+    *response = definitions;
+    return Status::OK;
+  }
+  Status GetRoiDefinitions(ServerContext* context, const pb::GetRoiDefinitionsRequest* request,
+                           pb::RoiDefinitions* response) override {
+    FAKE_AUTHENTICATE(context);
+    std::lock_guard lock(state_->mutex);
+    if (!HasStudy(*state_, request->study_id().value())) return NoStudy(request->study_id().value());
+    *response = state_->roi_definitions[request->study_id().value()];
+    *response->mutable_study_id() = request->study_id();
+    return Status::OK;
+  }
+  Status DeleteRoi(ServerContext* context, const pb::DeleteRoiRequest* request, pb::RoiDefinitions* response) override {
+    FAKE_AUTHENTICATE(context);
+    std::lock_guard lock(state_->mutex);
+    pb::RoiDefinitions& definitions = state_->roi_definitions[request->study_id().value()];
+    pb::RoiDefinitions kept = definitions;
+    kept.clear_rois();
+    for (const pb::Roi& roi : definitions.rois()) {
+      if (roi.id().value() != request->roi_id().value()) *kept.add_rois() = roi;
+    }
+    if (kept.rois_size() == definitions.rois_size()) {
+      return Status(StatusCode::NOT_FOUND, "no ROI definition with id " + std::to_string(request->roi_id().value()));
+    }
+    definitions = kept;
+    *response = kept;
+    return Status::OK;
+  }
+  Status DeleteRoiDefinitions(ServerContext* context, const pb::DeleteRoiDefinitionsRequest* request,
+                              pb::RoiDefinitions* response) override {
+    FAKE_AUTHENTICATE(context);
+    std::lock_guard lock(state_->mutex);
+    state_->roi_definitions.erase(request->study_id().value());
+    *response->mutable_study_id() = request->study_id();
+    return Status::OK;
+  }
+  Status ListModelRois(ServerContext* context, const pb::ListModelRoisRequest* request, pb::ModelRois* response) override {
+    FAKE_AUTHENTICATE(context);
+    std::lock_guard lock(state_->mutex);
+    const auto found = state_->model_rois.find(request->model_id().value());
+    if (found == state_->model_rois.end()) return NoModel(request->model_id().value());
+    *response = found->second;
+    return Status::OK;
+  }
+  Status ReplaceModelRois(ServerContext* context, const pb::ReplaceModelRoisRequest* request,
+                          pb::ModelRois* response) override {
+    FAKE_AUTHENTICATE(context);
+    std::lock_guard lock(state_->mutex);
+    const auto found = state_->model_rois.find(request->model_id().value());
+    if (found == state_->model_rois.end()) return NoModel(request->model_id().value());
+    state_->last_replace = *request;
+    found->second.set_source(pb::ROI_SOURCE_MANUAL);
+    *response = found->second;
+    return Status::OK;
+  }
+  Status DeleteModelRoi(ServerContext* context, const pb::DeleteModelRoiRequest* request, pb::ModelRois* response) override {
+    FAKE_AUTHENTICATE(context);
+    std::lock_guard lock(state_->mutex);
+    const auto found = state_->model_rois.find(request->model_id().value());
+    if (found == state_->model_rois.end()) return NoModel(request->model_id().value());
+    pb::ModelRois kept = found->second;
+    kept.clear_rois();
+    for (const pb::ModelRoi& roi : found->second.rois()) {
+      if (roi.id().value() != request->roi_id().value()) *kept.add_rois() = roi;
+    }
+    found->second = kept;
+    *response = kept;
+    return Status::OK;
+  }
+  Status DeleteModelRois(ServerContext* context, const pb::DeleteModelRoisRequest* request, pb::ModelRois* response) override {
+    FAKE_AUTHENTICATE(context);
+    std::lock_guard lock(state_->mutex);
+    const auto found = state_->model_rois.find(request->model_id().value());
+    if (found == state_->model_rois.end()) return NoModel(request->model_id().value());
+    found->second.clear_rois();
+    *response = found->second;
+    return Status::OK;
+  }
+  Status SetScanRoiPolygons(ServerContext* context, const pb::SetScanRoiPolygonsRequest* request,
+                            pb::ScanRoiPolygons* response) override {
+    FAKE_AUTHENTICATE(context);
+    std::lock_guard lock(state_->mutex);
+    const std::string& csv = state_->blobs[request->csv().sha256()];
+    pb::ScanRoiPolygons polygons;
+    *polygons.mutable_scan_id() = request->scan_id();
+    *polygons.mutable_csv() = request->csv();
+    polygons.set_polygons(std::count(csv.begin(), csv.end(), '\n') - 1);
+    state_->scan_polygons[request->scan_id().value()] = polygons;
+    *response = polygons;
+    return Status::OK;
+  }
+  Status GetScanRoiPolygons(ServerContext* context, const pb::GetScanRoiPolygonsRequest* request,
+                            pb::ScanRoiPolygons* response) override {
+    FAKE_AUTHENTICATE(context);
+    std::lock_guard lock(state_->mutex);
+    const auto found = state_->scan_polygons.find(request->scan_id().value());
+    if (found == state_->scan_polygons.end()) return Status(StatusCode::NOT_FOUND, "no manual ROI polygons");
+    *response = found->second;
+    return Status::OK;
+  }
+  Status DeleteScanRoiPolygons(ServerContext* context, const pb::DeleteScanRoiPolygonsRequest* request,
+                               pb::ScanRoiPolygons* response) override {
+    FAKE_AUTHENTICATE(context);
+    std::lock_guard lock(state_->mutex);
+    const auto found = state_->scan_polygons.find(request->scan_id().value());
+    if (found == state_->scan_polygons.end()) return Status(StatusCode::NOT_FOUND, "no manual ROI polygons");
+    *response = found->second;
+    state_->scan_polygons.erase(found);
+    return Status::OK;
+  }
+
+ private:
+  static Status NoModel(int64_t id) { return Status(StatusCode::NOT_FOUND, "model " + std::to_string(id) + " does not exist"); }
+  std::shared_ptr<FakeA3dState> state_;
+};
+
 }  // namespace
 
 pb::BlobRef FakeA3dState::AddBlob(const std::string& bytes, const std::string& media_type) {
@@ -416,6 +569,7 @@ FakeA3dServer::FakeA3dServer(std::shared_ptr<FakeA3dState> state) : state_(std::
   services_.push_back(std::make_unique<Jobs>(state_));
   services_.push_back(std::make_unique<Access>(state_));
   services_.push_back(std::make_unique<Analytics>(state_));
+  services_.push_back(std::make_unique<Rois>(state_));
   grpc::ServerBuilder builder;
   builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port_);
   for (const auto& service : services_) builder.RegisterService(service.get());

@@ -2,7 +2,7 @@
 // Test support (compiled into the CLI tests only): an in-memory a3d-server on a loopback
 // port 0 with just enough of StudyService, BlobService (verified uploads, downloads),
 // JobService (submit, scripted WatchJob streams), AccessService (whoami, tokens) and
-// AnalyticsService (results, statistics) for the `a3d` server commands.
+// AnalyticsService (results, statistics) and RoiService for the `a3d` server commands.
 
 #include <map>
 #include <memory>
@@ -16,6 +16,7 @@
 #include "attention3d/v1/analytics.pb.h"
 #include "attention3d/v1/blobs.pb.h"
 #include "attention3d/v1/jobs.pb.h"
+#include "attention3d/v1/rois.pb.h"
 #include "attention3d/v1/studies.pb.h"
 
 namespace a3d::client::testing {
@@ -43,6 +44,13 @@ struct FakeA3dState {
   std::vector<pb::Result> results;
   pb::GetAoiStatisticsResponse statistics;
   std::vector<pb::CreateTokenRequest> token_requests;
+  // RoiService: definitions by study (SetRoiDefinitions reads roi_definitions.json from the
+  // uploaded folder), 3D ROIs by model (ListModelRois answers NOT_FOUND for other models),
+  // manual polygons by scan; the last replace request as sent.
+  std::map<int64_t, pb::RoiDefinitions> roi_definitions;
+  std::map<int64_t, pb::ModelRois> model_rois;
+  std::map<int64_t, pb::ScanRoiPolygons> scan_polygons;
+  pb::ReplaceModelRoisRequest last_replace;
 
   // Stores `bytes` as a blob (as a finished upload would) and returns its reference.
   pb::BlobRef AddBlob(const std::string& bytes, const std::string& media_type);

@@ -50,6 +50,28 @@ absl::Status RoiAdd(const CommandContext& ctx, const RoiAddArgs& args);
 absl::Status RoiList(const CommandContext& ctx, int64_t study_id);
 absl::Status ModelList(const CommandContext& ctx, int64_t study_id);
 
+// ------------------------------------------------------------------ ROIs (roi_commands.cc, docs/rois.md)
+// Uploads FILE.json (roi_definitions.json format) with the images it names (relative to its
+// folder) as one folder and makes it the study's definitions, replacing any before.
+absl::Status RoiDefinitionsUpload(const CommandContext& ctx, int64_t study_id, const std::filesystem::path& json_file);
+absl::Status RoiDefinitionsList(const CommandContext& ctx, int64_t study_id);
+// One ROI (roi_id > 0) or, with roi_id 0, all of them.
+absl::Status RoiDefinitionsDelete(const CommandContext& ctx, int64_t study_id, int64_t roi_id);
+
+absl::Status ModelRoisList(const CommandContext& ctx, int64_t model_id);
+struct ModelRoisReplaceArgs {
+  int64_t model_id = 0;
+  std::filesystem::path roi_faces;  // face_id,roi_id CSV
+  std::filesystem::path rois;       // rois.json
+  std::filesystem::path mesh_rois;  // optional PLY with per-face roi_id
+};
+absl::Status ModelRoisReplace(const CommandContext& ctx, const ModelRoisReplaceArgs& args);
+absl::Status ModelRoisDelete(const CommandContext& ctx, int64_t model_id, int64_t roi_id);
+
+absl::Status RoiPolygonsUpload(const CommandContext& ctx, int64_t scan_id, const std::filesystem::path& csv);
+absl::Status RoiPolygonsShow(const CommandContext& ctx, int64_t scan_id);
+absl::Status RoiPolygonsDelete(const CommandContext& ctx, int64_t scan_id);
+
 // ------------------------------------------------------------------ transfers (upload_commands.cc)
 struct UploadScanArgs {
   int64_t study_id = 0;

@@ -523,5 +523,181 @@ TEST_F(ServerCommandsTest, HelpGroupsLocalAndServerCommands) {
   EXPECT_THAT(job_help.out, HasSubstr("cancel"));
 }
 
+// ---------------------------------------------------------------------------- ROIs (issue 8)
+
+TEST_F(ServerCommandsTest, RoiDefinitionsUploadSendsTheJsonAndItsImagesAsOneFolder) {
+  AddStudy("shop-a");
+  a3d::testing::TempDir dir;
+  const std::string json =
+      R"({"rois": [{"id": 1, "name": "Suzanne", "parts": [{"part": 0, "image": "img/front.png"}, {"part": 1, "image": "side.png"}]},
+                   {"id": 2, "name": "Suzanne-variant", "parts": [{"part": 0, "image": "side.png"}]}]})";
+  a3d::testing::WriteTextFile(dir / "shelf.json", json);
+  fs::create_directories(dir / "img");
+  a3d::testing::WriteTextFile(dir / "img" / "front.png", "front image bytes");
+  a3d::testing::WriteTextFile(dir / "side.png", "side image bytes");
+  a3d::testing::WriteTextFile(dir / "unrelated.bin", "not named by the JSON");
+  Outcome outcome = A3d({"roi-definitions", "upload", "--study", "1", (dir / "shelf.json").string()});
+  ASSERT_EQ(outcome.exit_code, 0) << outcome.err;
+  EXPECT_THAT(outcome.out, HasSubstr("stored 2 ROI definitions (2 images) in study 1\n"));
+  EXPECT_THAT(outcome.out, HasSubstr("Suzanne-variant"));
+  std::lock_guard lock(state_->mutex);
+  ASSERT_EQ(state_->roi_definitions.count(1), 1u);
+  const pb::RoiDefinitions& stored = state_->roi_definitions[1];
+  auto tree = rpc::ParseTree(state_->blobs[stored.folder().sha256()]);
+  ASSERT_TRUE(tree.ok()) << tree.status();
+  std::vector<std::string> paths;
+  for (const pb::TreeEntry& entry : tree->entries()) paths.push_back(entry.path());
+  EXPECT_EQ(paths, (std::vector<std::string>{"img/front.png", "roi_definitions.json", "side.png"}))
+      << "the JSON under its canonical name, the images at the paths it names, nothing else";
+  EXPECT_EQ(state_->blobs[tree->entries(1).blob().sha256()], json);
+  EXPECT_EQ(tree->entries(0).blob().sha256(), Sha256Hex("front image bytes"));
+  EXPECT_EQ(stored.rois(0).parts(1).blob().sha256(), Sha256Hex("side image bytes"));
+}
+
+TEST_F(ServerCommandsTest, RoiDefinitionsUploadNamesAMissingImageAndSendsNothing) {
+  AddStudy("shop-a");
+  a3d::testing::TempDir dir;
+  a3d::testing::WriteTextFile(dir / "defs.json",
+                              R"({"rois": [{"id": 1, "name": "a", "parts": [{"part": 0, "image": "gone.png"}]}]})");
+  Outcome outcome = A3d({"roi-definitions", "upload", "--study", "1", (dir / "defs.json").string()});
+  EXPECT_EQ(outcome.exit_code, 1);
+  EXPECT_THAT(outcome.err, HasSubstr("a3d roi-definitions upload: error: "));
+  EXPECT_THAT(outcome.err, HasSubstr("image 'gone.png'"));
+  EXPECT_THAT(outcome.err, HasSubstr("does not exist"));
+  std::lock_guard lock(state_->mutex);
+  EXPECT_TRUE(state_->roi_definitions.empty());
+  EXPECT_TRUE(state_->uploads.empty());
+}
+
+TEST_F(ServerCommandsTest, RoiDefinitionsListAndDeleteOneOrAll) {
+  AddStudy("shop-a");
+  Outcome empty = A3d({"roi-definitions", "list", "--study", "1"});
+  ASSERT_EQ(empty.exit_code, 0) << empty.err;
+  EXPECT_EQ(empty.out, "no ROI definitions in study 1 (upload them: a3d roi-definitions upload --study 1 FILE.json)\n");
+  {
+    std::lock_guard lock(state_->mutex);
+    pb::RoiDefinitions& definitions = state_->roi_definitions[1];
+    definitions.mutable_study_id()->set_value(1);
+    for (int id : {1, 2}) {
+      pb::Roi* roi = definitions.add_rois();
+      roi->mutable_id()->set_value(id);
+      roi->set_name(id == 1 ? "Suzanne" : "Suzanne-variant");
+      pb::RoiPart* part = roi->add_parts();
+      part->set_image(id == 1 ? "front.png" : "variant.png");
+      part->set_width(640);
+      part->set_height(480);
+    }
+  }
+  Outcome table = A3d({"roi-definitions", "list", "--study", "1"});
+  ASSERT_EQ(table.exit_code, 0) << table.err;
+  EXPECT_EQ(table.out,
+            "ID  NAME             PARTS  IMAGES\n"
+            " 1  Suzanne              1  0: front.png (640x480)\n"
+            " 2  Suzanne-variant      1  0: variant.png (640x480)\n");
+  for (const std::vector<std::string>& args :
+       {std::vector<std::string>{"roi-definitions", "delete", "--study", "1"},
+        std::vector<std::string>{"roi-definitions", "delete", "--study", "1", "2", "--all"}}) {
+    Outcome usage = A3d(args);
+    EXPECT_EQ(usage.exit_code, 2);
+    EXPECT_THAT(usage.err, HasSubstr("give exactly one of ROI_ID or --all"));
+  }
+  Outcome one = A3d({"roi-definitions", "delete", "--study", "1", "2"});
+  ASSERT_EQ(one.exit_code, 0) << one.err;
+  EXPECT_EQ(one.out, "deleted ROI definition 2 of study 1; 1 left\n");
+  Outcome missing = A3d({"roi-definitions", "delete", "--study", "1", "2"});
+  EXPECT_EQ(missing.exit_code, 1);
+  EXPECT_THAT(missing.err, HasSubstr("no ROI definition with id 2"));
+  Outcome all = A3d({"roi-definitions", "delete", "--study", "1", "--all"});
+  ASSERT_EQ(all.exit_code, 0) << all.err;
+  std::lock_guard lock(state_->mutex);
+  EXPECT_FALSE(state_->roi_definitions.count(1));
+}
+
+TEST_F(ServerCommandsTest, RoisListReplaceAndDeleteOnAModel) {
+  AddStudy("shop-a");
+  {
+    std::lock_guard lock(state_->mutex);
+    pb::ModelRois& rois = state_->model_rois[4];
+    rois.mutable_model_id()->set_value(4);
+    rois.mutable_study_id()->set_value(1);
+    rois.mutable_scan_id()->set_value(3);
+    rois.set_source(pb::ROI_SOURCE_AUTO);
+    rois.mutable_job_id()->set_value(12);
+    for (int id : {1, 2}) {
+      pb::ModelRoi* roi = rois.add_rois();
+      roi->mutable_id()->set_value(id);
+      roi->set_name(id == 1 ? "Suzanne" : "Suzanne-variant");
+      roi->set_faces(id * 100);
+      roi->set_area_m2(0.0125 * id);
+      for (double c : {1.0, 2.0, 0.5}) roi->add_centroid_m(c * id);
+      roi->add_components()->set_faces(id * 100);
+    }
+  }
+  Outcome list = A3d({"rois", "list", "--model", "4"});
+  ASSERT_EQ(list.exit_code, 0) << list.err;
+  EXPECT_EQ(list.out,
+            "model 4 (scan 3): 2 ROIs, source auto (job 12), no labelled mesh\n"
+            "ID  NAME             FACES  AREA M2  CENTROID M         COMPONENTS\n"
+            " 1  Suzanne            100   0.0125  1.000 2.000 0.500           1\n"
+            " 2  Suzanne-variant    200   0.0250  2.000 4.000 1.000           1\n");
+  EXPECT_EQ(A3d({"rois", "list", "--model", "5"}).err, "a3d rois list: error: model 5 does not exist\n");
+
+  a3d::testing::TempDir dir;
+  a3d::testing::WriteTextFile(dir / "roi_faces.csv", "face_id,roi_id\n1,1\n");
+  a3d::testing::WriteTextFile(dir / "rois.json", R"({"rois": []})");
+  Outcome replace = A3d({"rois", "replace", "--model", "4", "--faces", (dir / "roi_faces.csv").string(), "--rois",
+                         (dir / "rois.json").string()});
+  ASSERT_EQ(replace.exit_code, 0) << replace.err;
+  EXPECT_THAT(replace.out, HasSubstr("source manual"));
+  {
+    std::lock_guard lock(state_->mutex);
+    EXPECT_EQ(state_->last_replace.roi_faces().sha256(), Sha256Hex("face_id,roi_id\n1,1\n"));
+    EXPECT_EQ(state_->last_replace.rois().sha256(), Sha256Hex(R"({"rois": []})"));
+    EXPECT_TRUE(state_->last_replace.mesh_rois().sha256().empty());
+  }
+  EXPECT_EQ(A3d({"rois", "replace", "--model", "4", "--rois", (dir / "rois.json").string()}).exit_code, 2)
+      << "--faces is required";
+
+  Outcome one = A3d({"rois", "delete", "--model", "4", "1"});
+  ASSERT_EQ(one.exit_code, 0) << one.err;
+  EXPECT_THAT(one.out, HasSubstr("deleted ROI 1 of model 4; 1 left"));
+  Outcome all = A3d({"rois", "delete", "--model", "4", "--all"});
+  ASSERT_EQ(all.exit_code, 0) << all.err;
+  EXPECT_EQ(all.out, "deleted every ROI of model 4\n");
+  std::lock_guard lock(state_->mutex);
+  EXPECT_EQ(state_->model_rois[4].rois_size(), 0);
+}
+
+TEST_F(ServerCommandsTest, RoiPolygonsUploadShowAndDelete) {
+  AddStudy("shop-a");
+  {
+    std::lock_guard lock(state_->mutex);
+    pb::Scan scan;
+    scan.mutable_id()->set_value(3);
+    scan.mutable_study_id()->set_value(1);
+    state_->scans.push_back(scan);
+  }
+  a3d::testing::TempDir dir;
+  const std::string csv = "frame_index,timestamp_ns,roi_id,polygon_px\n0,1000,1,\"1 1 5 1 5 5\"\n4,5000,1,\"1 1 5 1 5 5\"\n";
+  a3d::testing::WriteTextFile(dir / "manual.csv", csv);
+  Outcome upload = A3d({"roi-polygons", "upload", "--scan", "3", (dir / "manual.csv").string()});
+  ASSERT_EQ(upload.exit_code, 0) << upload.err;
+  EXPECT_THAT(upload.out, HasSubstr("polygons:  2\n"));
+  {
+    std::lock_guard lock(state_->mutex);
+    ASSERT_EQ(state_->scan_polygons.count(3), 1u);
+    EXPECT_EQ(state_->scan_polygons[3].csv().sha256(), Sha256Hex(csv));
+    EXPECT_EQ(state_->blobs[Sha256Hex(csv)], csv);
+  }
+  EXPECT_EQ(A3d({"roi-polygons", "upload", "--scan", "9", (dir / "manual.csv").string()}).exit_code, 1) << "no scan 9";
+  Outcome show = A3d({"roi-polygons", "show", "--scan", "3", "--json"});
+  ASSERT_EQ(show.exit_code, 0) << show.err;
+  EXPECT_THAT(show.out, HasSubstr("\"polygons\": \"2\""));
+  Outcome removed = A3d({"roi-polygons", "delete", "--scan", "3"});
+  ASSERT_EQ(removed.exit_code, 0) << removed.err;
+  EXPECT_EQ(removed.out, "deleted the 2 manual ROI polygons of scan 3\n");
+  EXPECT_EQ(A3d({"roi-polygons", "show", "--scan", "3"}).exit_code, 1);
+}
+
 }  // namespace
 }  // namespace a3d::client

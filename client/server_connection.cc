@@ -61,7 +61,8 @@ ServerConnection::ServerConnection(rpc::ChannelOptions options, std::shared_ptr<
       blobs_(pb::BlobService::NewStub(channel_)),
       jobs_(pb::JobService::NewStub(channel_)),
       access_(pb::AccessService::NewStub(channel_)),
-      analytics_(pb::AnalyticsService::NewStub(channel_)) {}
+      analytics_(pb::AnalyticsService::NewStub(channel_)),
+      rois_(pb::RoiService::NewStub(channel_)) {}
 
 absl::StatusOr<std::unique_ptr<ServerConnection>> ServerConnection::Open(const rpc::ChannelOptions& options) {
   A3D_ASSIGN_OR_RETURN(std::shared_ptr<grpc::Channel> channel, rpc::MakeChannel(options));

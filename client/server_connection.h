@@ -19,6 +19,7 @@
 #include "attention3d/v1/analytics.grpc.pb.h"
 #include "attention3d/v1/blobs.grpc.pb.h"
 #include "attention3d/v1/jobs.grpc.pb.h"
+#include "attention3d/v1/rois.grpc.pb.h"
 #include "attention3d/v1/studies.grpc.pb.h"
 #include "core/util/status.h"
 #include "proto/rpc/blob_transfer.h"
@@ -57,6 +58,7 @@ class ServerConnection {
   pb::JobService::Stub& jobs() { return *jobs_; }
   pb::AccessService::Stub& access() { return *access_; }
   pb::AnalyticsService::Stub& analytics() { return *analytics_; }
+  pb::RoiService::Stub& rois() { return *rois_; }
 
   // Adds the token and, for unary calls, a deadline (streams get none).
   void Prepare(grpc::ClientContext* context, bool unary = true) const;
@@ -73,6 +75,7 @@ class ServerConnection {
   std::unique_ptr<pb::JobService::Stub> jobs_;
   std::unique_ptr<pb::AccessService::Stub> access_;
   std::unique_ptr<pb::AnalyticsService::Stub> analytics_;
+  std::unique_ptr<pb::RoiService::Stub> rois_;
 };
 
 inline constexpr std::chrono::milliseconds kUnaryTimeout{60'000};

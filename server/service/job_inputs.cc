@@ -333,10 +333,10 @@ absl::Status ServiceImpl::ResolveRoiJobInputs(const pb::Job& job, bool required,
     (*inputs)["polygons"] = *polygons;
   } else if (required) {
     return absl::FailedPreconditionError(
-        manual ? absl::StrCat("no manual ROI polygons of scan ", scan_id, ": upload them with `a3d rois polygons upload --scan ",
+        manual ? absl::StrCat("no manual ROI polygons of scan ", scan_id, ": upload them with `a3d roi-polygons upload --scan ",
                               scan_id, " FILE.csv` (or submit without source=manual to use detect-rois' detections)")
                : absl::StrCat("no ROI detections of scan ", scan_id, ": run detect-rois on it first (or upload manual "
-                              "polygons with `a3d rois polygons upload` and submit with source=manual)"));
+                              "polygons with `a3d roi-polygons upload` and submit with source=manual)"));
   }
   return absl::OkStatus();
 }

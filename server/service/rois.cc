@@ -509,7 +509,7 @@ absl::StatusOr<pb::ScanRoiPolygons> ServiceImpl::GetScanRoiPolygons(const Princi
   A3D_ASSIGN_OR_RETURN(const std::optional<pb::ScanRoiPolygons> polygons, LoadScanRoiPolygons(scan.id().value()));
   if (!polygons) {
     return absl::NotFoundError(absl::StrCat("scan ", scan.id().value(), " has no manual ROI polygons (upload them with "
-                                            "`a3d rois polygons upload --scan ", scan.id().value(), " FILE.csv`)"));
+                                            "`a3d roi-polygons upload --scan ", scan.id().value(), " FILE.csv`)"));
   }
   return *polygons;
 }

@@ -505,7 +505,7 @@ TEST_F(RoisTest, ManualPolygonsOfAScanAreCheckedStoredAndDeleted) {
   ASSERT_TRUE(service_->DeleteScanRoiPolygons(admin_, remove).ok());
   auto gone = service_->GetScanRoiPolygons(admin_, get);
   EXPECT_EQ(gone.status().code(), absl::StatusCode::kNotFound);
-  EXPECT_THAT(std::string(gone.status().message()), HasSubstr("a3d rois polygons upload --scan"));
+  EXPECT_THAT(std::string(gone.status().message()), HasSubstr("a3d roi-polygons upload --scan"));
 }
 
 // ---------------------------------------------------------------------------- lease-time inputs
@@ -611,7 +611,7 @@ TEST_F(RoisTest, ProjectRoisWithSourceManualTakesTheScansUploadedPolygons) {
   EXPECT_FALSE(Lease().has_value());
   const std::string id = std::to_string(scan);
   EXPECT_EQ(Get(without.id().value()).last_error(),
-            "no manual ROI polygons of scan " + id + ": upload them with `a3d rois polygons upload --scan " + id +
+            "no manual ROI polygons of scan " + id + ": upload them with `a3d roi-polygons upload --scan " + id +
                 " FILE.csv` (or submit without source=manual to use detect-rois' detections)");
   const pb::Job automatic = Submit("project-rois", scan, 0);
   EXPECT_FALSE(Lease().has_value());
