@@ -444,6 +444,29 @@ TEST_F(ServerCommandsTest, StatsSaysClearlyWhenThereAreNoneAndPrintsATable) {
   EXPECT_THAT(filtered.out, Not(HasSubstr("P01")));
 }
 
+TEST_F(ServerCommandsTest, StatsNameRoisByTheStudysRoiDefinitions) {
+  AddStudy("shop-a");
+  {
+    std::lock_guard lock(state_->mutex);
+    pb::RoiDefinition draft;  // the draft ROI list is not used once definitions exist
+    draft.mutable_id()->set_value(3);
+    draft.mutable_study_id()->set_value(1);
+    draft.set_name("draft-name");
+    state_->rois.push_back(draft);
+    pb::Roi* roi = state_->roi_definitions[1].add_rois();
+    roi->mutable_id()->set_value(3);
+    roi->set_name("Suzanne");
+    state_->statistics.add_source_jobs()->set_value(40);
+    pb::AoiStatistic* row = state_->statistics.add_statistics();
+    row->set_roi("3");
+    row->set_participant("P01");
+  }
+  Outcome table = A3d({"stats", "--study", "1", "--roi", "Suzanne"});
+  ASSERT_EQ(table.exit_code, 0) << table.err;
+  EXPECT_THAT(table.out, HasSubstr("3 (Suzanne)"));
+  EXPECT_THAT(table.out, Not(HasSubstr("draft-name")));
+}
+
 TEST_F(ServerCommandsTest, ResultFetchDownloadsAFolderResult) {
   AddStudy("shop-a");
   a3d::testing::TempDir dir;
