@@ -48,3 +48,12 @@ if(TARGET a3d-server AND TARGET a3d-worker AND TARGET a3d-capture AND TARGET a3d
     add_dependencies(service_e2e_test a3d-server a3d-worker a3d-capture a3d-sim a3d)
   endif()
 endif()
+
+# The ROI jobs in one process: the real service and both front ends on loopback ports 0,
+# the worker's lease loop with stand-in detect-rois / project-rois stages (what the job
+# folders hold, the outputs the server records).
+if(TARGET a3d_service AND TARGET a3d_worker_lib)
+  a3d_test(NAME roi_jobs_e2e_test SOURCES roi_jobs_e2e_test.cc
+           DEPS a3d_service a3d_server_api a3d_worker_lib a3d_rpc opencv_core opencv_imgcodecs
+                nlohmann_json::nlohmann_json LABELS e2e)
+endif()
