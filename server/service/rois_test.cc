@@ -599,6 +599,46 @@ TEST_F(RoisTest, ProjectRoisGetsItsInputsRecordsTheModelRoisAndMapGazeThenTakesT
   EXPECT_EQ(Submit("map-gaze", 0, recording).inputs().at("mesh").sha256(), mesh.sha256());
 }
 
+// The labelled mesh of another model is in another frame: map-gaze keeps the fused mesh of
+// the model its recording was localized in.
+TEST_F(RoisTest, MapGazeTakesOnlyTheLabelledMeshOfTheModelTheRecordingWasLocalizedIn) {
+  ASSERT_TRUE(SetDefinitions(TwoRoiFolder()).ok());
+  const int64_t scan_a = MakeScan();
+  const int64_t scan_b = MakeScan();
+  const int64_t recording = MakeRecording();
+  for (int i = 0; i < 3; ++i) RunNext("ingest", {});
+  const int64_t model_a = MakeModel(scan_a, Blob("# a\n"));
+  Submit("fuse-mesh", scan_a, 0);
+  const pb::BlobRef mesh_a = Blob("ply a");
+  RunNext("fuse-mesh", {{"mesh", mesh_a}});
+  const pb::Job localize = Submit("localize-recording", 0, recording);
+  RunNext("localize-recording", {{"trajectory", Blob("# localized in a\n")}});
+  MakeModel(scan_b, Blob("# b\n"));
+  Submit("fuse-mesh", scan_b, 0);
+  RunNext("fuse-mesh", {{"mesh", Blob("ply b")}});
+  Submit("detect-rois", scan_b, 0);
+  RunNext("detect-rois", {{"detections", Blob("frame_index,timestamp_ns,roi_id,polygon_px\n")}});
+  const pb::Job project_b = Submit("project-rois", scan_b, 0);
+  const pb::BlobRef mesh_rois_b = Blob("ply b with roi_id");
+  RunNext("project-rois", {{"roi_faces", Blob(kRoiFaces)}, {"rois", Blob(kRoisJson)}, {"mesh_rois", mesh_rois_b}});
+  EXPECT_TRUE(ModelRoisOf(model_a).files().empty()) << "project-rois on scan b made model b's ROIs";
+
+  EXPECT_EQ(Submit("map-gaze", 0, recording, {localize.id().value()}).inputs().at("mesh").sha256(), mesh_a.sha256());
+  // Even a project-rois dependency's labelled mesh is taken only with the model's poses.
+  EXPECT_EQ(Submit("map-gaze", 0, recording, {localize.id().value(), project_b.id().value()}).inputs().at("mesh").sha256(),
+            mesh_a.sha256());
+  // Once model a has a labelled mesh (uploaded by hand here), it is the one.
+  pb::ReplaceModelRoisRequest replace;
+  replace.mutable_model_id()->set_value(model_a);
+  *replace.mutable_roi_faces() = Blob(kRoiFaces);
+  *replace.mutable_rois() = Blob(kRoisJson);
+  const pb::BlobRef mesh_rois_a = Blob("ply a with roi_id");
+  *replace.mutable_mesh_rois() = mesh_rois_a;
+  auto replaced = service_->ReplaceModelRois(admin_, replace);
+  ASSERT_TRUE(replaced.ok()) << replaced.status();
+  EXPECT_EQ(Submit("map-gaze", 0, recording, {localize.id().value()}).inputs().at("mesh").sha256(), mesh_rois_a.sha256());
+}
+
 TEST_F(RoisTest, ProjectRoisWithSourceManualTakesTheScansUploadedPolygons) {
   ASSERT_TRUE(SetDefinitions(TwoRoiFolder()).ok());
   const int64_t scan = MakeScan();
