@@ -250,11 +250,71 @@ absl::StatusOr<bool> ManualPolygonsParameter(const pb::Job& job) {
 
 }  // namespace
 
+// project-rois' mesh and poses, which must share a frame. The model: a build-model
+// dependency's; else the one the mesh was fused with; else the scan's newest. The mesh: a
+// fuse-mesh dependency's; else the scan's newest fused with that model's poses; else the
+// scan's newest (and then the model it was fused with, unless a dependency named one).
+absl::StatusOr<ServiceImpl::ProjectionInputs> ServiceImpl::ProjectionMeshAndPoses(const pb::Job& job) {
+  const int64_t study_id = job.study_id().value();
+  const int64_t scan_id = job.subject().scan_id().value();
+  A3D_ASSIGN_OR_RETURN(const std::vector<pb::Model> models, StudyModels(study_id));
+  const auto model_with_poses = [&](const std::optional<pb::BlobRef>& poses) -> std::optional<pb::Model> {
+    for (const pb::Model& candidate : models) {
+      const std::optional<pb::BlobRef> candidate_poses = FileOf(candidate.files(), "trajectory");
+      if (poses && candidate_poses && candidate_poses->sha256() == poses->sha256()) return candidate;
+    }
+    return std::nullopt;
+  };
+  std::optional<pb::Model> model;
+  A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> builds, SucceededDependencies(job, "build-model"));
+  for (const pb::Job& build : builds) {
+    for (const pb::Model& candidate : models) {
+      if (!model && candidate.job_id().value() == build.id().value()) model = candidate;
+    }
+  }
+  const bool model_given = model.has_value();
+  std::optional<pb::BlobRef> mesh, mesh_poses;
+  A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> fusions, SucceededDependencies(job, "fuse-mesh"));
+  for (const pb::Job& fusion : fusions) {
+    if (!mesh && FileOf(fusion.outputs(), "mesh")) {
+      mesh = FileOf(fusion.outputs(), "mesh");
+      mesh_poses = FileOf(fusion.inputs(), "trajectory");
+    }
+  }
+  if (!model) model = model_with_poses(mesh_poses);
+  for (const pb::Model& candidate : models) {
+    if (!model && candidate.scan_id().value() == scan_id) model = candidate;
+  }
+  if (!mesh) {
+    const std::optional<pb::BlobRef> poses = model ? FileOf(model->files(), "trajectory") : std::nullopt;
+    A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> all, SucceededJobs(study_id, "fuse-mesh"));
+    for (const pb::Job& fusion : all) {
+      const std::optional<pb::BlobRef> candidate = FileOf(fusion.outputs(), "mesh");
+      if (!candidate || fusion.subject().scan_id().value() != scan_id) continue;
+      const std::optional<pb::BlobRef> candidate_poses = FileOf(fusion.inputs(), "trajectory");
+      if (poses && candidate_poses && candidate_poses->sha256() == poses->sha256()) {
+        mesh = candidate;
+        mesh_poses = candidate_poses;
+        break;
+      }
+      if (!mesh) {  // the newest, unless one fused with the model's poses comes later
+        mesh = candidate;
+        mesh_poses = candidate_poses;
+      }
+    }
+    // The newest mesh was fused with another model's poses: that model it is.
+    if (!model_given && model_with_poses(mesh_poses)) model = model_with_poses(mesh_poses);
+  }
+  ProjectionInputs found;
+  found.trajectory = model ? FileOf(model->files(), "trajectory") : std::nullopt;
+  found.mesh = mesh;
+  return found;
+}
+
 // detect-rois: "definitions", the study's definitions folder. project-rois also takes the
-// model's "trajectory" (a build-model dependency's model, else the scan's newest), the scan's
-// "mesh" (a fuse-mesh dependency's, else the newest fused with that trajectory, else the
-// newest) and the 2D "polygons" (a detect-rois dependency's detections, else the scan's
-// newest; with source=manual the scan's uploaded polygons).
+// model's "trajectory" and the scan's "mesh" (ProjectionMeshAndPoses) and the 2D "polygons"
+// (a detect-rois dependency's detections, else the scan's newest; with source=manual the
+// scan's uploaded polygons).
 absl::Status ServiceImpl::ResolveRoiJobInputs(const pb::Job& job, bool required,
                                               std::map<std::string, pb::BlobRef>* inputs) {
   const int64_t study_id = job.study_id().value();
@@ -273,43 +333,13 @@ absl::Status ServiceImpl::ResolveRoiJobInputs(const pb::Job& job, bool required,
   }
   if (job.type() != "project-rois") return absl::OkStatus();
 
-  std::optional<pb::Model> model;
-  A3D_ASSIGN_OR_RETURN(const std::vector<pb::Model> models, StudyModels(study_id));
-  A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> builds, SucceededDependencies(job, "build-model"));
-  for (const pb::Job& build : builds) {
-    for (const pb::Model& candidate : models) {
-      if (!model && candidate.job_id().value() == build.id().value()) model = candidate;
-    }
-  }
-  for (const pb::Model& candidate : models) {
-    if (!model && candidate.scan_id().value() == scan_id) model = candidate;
-  }
-  const std::optional<pb::BlobRef> trajectory = model ? FileOf(model->files(), "trajectory") : std::nullopt;
+  A3D_ASSIGN_OR_RETURN(const ProjectionInputs projection, ProjectionMeshAndPoses(job));
+  const std::optional<pb::BlobRef>& trajectory = projection.trajectory;
+  const std::optional<pb::BlobRef>& mesh = projection.mesh;
   if (trajectory) {
     (*inputs)["trajectory"] = *trajectory;
   } else if (required) {
     return absl::FailedPreconditionError(absl::StrCat("no model of scan ", scan_id, ": run build-model on it first"));
-  }
-
-  std::optional<pb::BlobRef> mesh;
-  A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> fusions, SucceededDependencies(job, "fuse-mesh"));
-  for (const pb::Job& fusion : fusions) {
-    if (!mesh) mesh = FileOf(fusion.outputs(), "mesh");
-  }
-  if (!mesh) {
-    A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> all, SucceededJobs(study_id, "fuse-mesh"));
-    std::optional<pb::BlobRef> newest;
-    for (const pb::Job& fusion : all) {
-      const std::optional<pb::BlobRef> candidate = FileOf(fusion.outputs(), "mesh");
-      if (!candidate || fusion.subject().scan_id().value() != scan_id) continue;
-      const std::optional<pb::BlobRef> poses = FileOf(fusion.inputs(), "trajectory");
-      if (trajectory && poses && poses->sha256() == trajectory->sha256()) {
-        mesh = candidate;
-        break;
-      }
-      if (!newest) newest = candidate;
-    }
-    if (!mesh) mesh = newest;
   }
   if (mesh) {
     (*inputs)["mesh"] = *mesh;

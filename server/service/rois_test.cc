@@ -639,6 +639,42 @@ TEST_F(RoisTest, MapGazeTakesOnlyTheLabelledMeshOfTheModelTheRecordingWasLocaliz
   EXPECT_EQ(Submit("map-gaze", 0, recording, {localize.id().value()}).inputs().at("mesh").sha256(), mesh_rois_a.sha256());
 }
 
+// project-rois' mesh and poses share a frame: a newer model without a mesh does not pair
+// its poses with the mesh fused with the older model's.
+TEST_F(RoisTest, ProjectRoisPairsTheMeshWithThePosesItWasFusedWith) {
+  ASSERT_TRUE(SetDefinitions(TwoRoiFolder()).ok());
+  const int64_t scan = MakeScan();
+  RunNext("ingest", {});
+  const pb::BlobRef poses_a = Blob("# a\n");
+  MakeModel(scan, poses_a);
+  const pb::Job fuse = Submit("fuse-mesh", scan, 0);
+  const pb::BlobRef mesh_a = Blob("ply a");
+  RunNext("fuse-mesh", {{"mesh", mesh_a}});
+  ASSERT_EQ(Get(fuse.id().value()).inputs().at("trajectory").sha256(), poses_a.sha256());
+  const pb::BlobRef poses_b = Blob("# b\n");
+  MakeModel(scan, poses_b);  // newer, not fused yet
+  Submit("detect-rois", scan, 0);
+  RunNext("detect-rois", {{"detections", Blob("frame_index,timestamp_ns,roi_id,polygon_px\n")}});
+
+  const pb::Job newest = Submit("project-rois", scan, 0);
+  EXPECT_EQ(newest.inputs().at("mesh").sha256(), mesh_a.sha256());
+  EXPECT_EQ(newest.inputs().at("trajectory").sha256(), poses_a.sha256()) << "the poses the mesh was fused with";
+  const pb::Job after_fuse = Submit("project-rois", scan, 0, {fuse.id().value()});
+  EXPECT_EQ(after_fuse.inputs().at("trajectory").sha256(), poses_a.sha256());
+  for (const pb::Job& job : {newest, after_fuse}) {  // only their inputs at submit were of interest
+    pb::CancelJobRequest cancel;
+    *cancel.mutable_id() = job.id();
+    ASSERT_TRUE(service_->CancelJob(admin_, cancel).ok());
+  }
+
+  Submit("fuse-mesh", scan, 0);
+  const pb::BlobRef mesh_b = Blob("ply b");
+  RunNext("fuse-mesh", {{"mesh", mesh_b}});
+  const pb::Job later = Submit("project-rois", scan, 0);
+  EXPECT_EQ(later.inputs().at("mesh").sha256(), mesh_b.sha256());
+  EXPECT_EQ(later.inputs().at("trajectory").sha256(), poses_b.sha256());
+}
+
 TEST_F(RoisTest, ProjectRoisWithSourceManualTakesTheScansUploadedPolygons) {
   ASSERT_TRUE(SetDefinitions(TwoRoiFolder()).ok());
   const int64_t scan = MakeScan();

@@ -185,6 +185,11 @@ class ServiceImpl final : public Service {
   absl::StatusOr<std::optional<pb::ScanRoiPolygons>> LoadScanRoiPolygons(int64_t scan_id);
   // Inputs of detect-rois and project-rois (job_inputs.cc).
   absl::Status ResolveRoiJobInputs(const pb::Job& job, bool required, std::map<std::string, pb::BlobRef>* inputs);
+  struct ProjectionInputs {
+    std::optional<pb::BlobRef> trajectory;  // the model's poses
+    std::optional<pb::BlobRef> mesh;        // fused in the same frame when one is
+  };
+  absl::StatusOr<ProjectionInputs> ProjectionMeshAndPoses(const pb::Job& job);
   // map-gaze's ROI-labelled mesh: a project-rois dependency's mesh_rois, else that of the model
   // the recording was localized in (or of the scan `scan_id` names, or the study's newest).
   absl::StatusOr<std::optional<pb::BlobRef>> LabelledMeshForJob(const pb::Job& job, const std::optional<pb::Job>& localization);
