@@ -46,6 +46,43 @@ bool Exists(const fs::path& path) {
   return fs::exists(path, error);
 }
 
+// The ROI definitions a capture brings along (a3d-sim writes them; docs/rois.md).
+fs::path RoiDefinitions(const CaptureFolder& capture) {
+  return capture.data_dir / "references" / "roi_definitions.json";
+}
+
+// The ROIs' reference images found in the scan's HD video, into OUT/roi2d (a3d-eval scores
+// detections.csv there). Skipped when the capture has no ROI definitions.
+std::vector<PipelineTask> DetectRoisTasks(const CaptureFolder& capture, const fs::path& out_dir) {
+  if (capture.scan_dir.empty()) return {};
+  PipelineTask task{"detect-rois", "scan", "scan", capture.scan_dir, out_dir / "roi2d"};
+  task.parameters["definitions"] = fs::absolute(RoiDefinitions(capture)).string();
+  if (!Exists(RoiDefinitions(capture)))
+    task.skip_reason = absl::StrCat("no ROI definitions: ", RoiDefinitions(capture).string(), " not found");
+  return {task};
+}
+
+// The detections projected onto OUT/mesh/mesh.ply with the model's poses, into
+// OUT/roi3d/auto (a3d-eval scores roi_faces.csv there; map-gaze then uses mesh_rois.ply).
+std::vector<PipelineTask> ProjectRoisTasks(const CaptureFolder& capture, const fs::path& out_dir) {
+  if (capture.scan_dir.empty()) return {};
+  PipelineTask task{"project-rois", "scan", "scan", capture.scan_dir, out_dir / "roi3d" / "auto"};
+  const fs::path mesh = out_dir / "mesh" / "mesh.ply", trajectory = out_dir / "slam" / "trajectory.txt";
+  const fs::path polygons = out_dir / "roi2d" / "detections.csv";
+  task.parameters["mesh"] = fs::absolute(mesh).string();
+  task.parameters["trajectory"] = fs::absolute(trajectory).string();
+  task.parameters["polygons"] = fs::absolute(polygons).string();
+  task.parameters["definitions"] = fs::absolute(RoiDefinitions(capture)).string();
+  if (!Exists(polygons)) {
+    task.skip_reason = "no ROI detections: detect-rois of the scan did not succeed";
+  } else if (!Exists(mesh)) {
+    task.skip_reason = "no mesh: fuse-mesh of the scan did not succeed";
+  } else if (!Exists(trajectory)) {
+    task.skip_reason = "no model trajectory: build-model of the scan did not succeed";
+  }
+  return {task};
+}
+
 // Every recording localized in the scan's model (OUT/slam/model), into
 // OUT/localization/<participant> (a3d-eval scores camera_trajectory.txt there). Skipped
 // when there is no model or the recording's ingest failed.
@@ -71,7 +108,9 @@ std::vector<PipelineTask> LocalizeRecordingTasks(const CaptureFolder& capture, c
 // OUT/gaze/<participant> (a3d-eval scores gaze_hits.csv and fixations.csv there).
 std::vector<PipelineTask> MapGazeTasks(const CaptureFolder& capture, const fs::path& out_dir) {
   std::vector<PipelineTask> tasks;
-  const fs::path mesh = out_dir / "mesh" / "mesh.ply";
+  // The mesh with ROI labels when project-rois made one, so gaze hits carry ROI ids.
+  const fs::path labelled = out_dir / "roi3d" / "auto" / "mesh_rois.ply";
+  const fs::path mesh = Exists(labelled) ? labelled : out_dir / "mesh" / "mesh.ply";
   for (const auto& [participant, dir] : capture.recordings) {
     const std::string subject = absl::StrCat("recordings/", participant);
     const fs::path trajectory = out_dir / "localization" / participant / "camera_trajectory.txt";
@@ -166,6 +205,8 @@ const std::vector<PipelineStep>& PipelineSteps() {
       {"ingest", IngestTasks},
       {"build-model", BuildModelTasks},
       {"fuse-mesh", FuseMeshTasks},
+      {"detect-rois", DetectRoisTasks},
+      {"project-rois", ProjectRoisTasks},
       {"localize-recording", LocalizeRecordingTasks},
       {"map-gaze", MapGazeTasks},
       {"study-saliency", StudySaliencyTasks},

@@ -41,7 +41,14 @@ TEST(WorkerCli, RunAllRunOneAndRefusals) {
   EXPECT_THAT(all.out, ::testing::ContainsRegex("fuse-mesh +scan +ok .*frames fused"));
   EXPECT_THAT(all.out, ::testing::ContainsRegex("localize-recording +recordings/P01 +ok .*frames localized"));
   EXPECT_THAT(all.out, ::testing::ContainsRegex("map-gaze +recordings/P01 +ok .*gaze samples hit the mesh"));
-  EXPECT_THAT(all.out, HasSubstr("run all: 7 tasks over 6 stages, 7 succeeded, 0 failed, 0 skipped"));
+  EXPECT_THAT(all.out, ::testing::ContainsRegex("detect-rois +scan +ok .*detections of"));
+  EXPECT_THAT(all.out, ::testing::ContainsRegex("project-rois +scan +ok .*faces in"));
+  EXPECT_THAT(all.out, HasSubstr("run all: 9 tasks over 8 stages, 9 succeeded, 0 failed, 0 skipped"));
+  // The ROIs where a3d-eval looks for them, and map-gaze on the ROI-labelled mesh.
+  EXPECT_TRUE(fs::exists(out / "roi2d" / "detections.csv"));
+  EXPECT_TRUE(fs::exists(out / "roi3d" / "auto" / "roi_faces.csv"));
+  EXPECT_EQ(ReadJson(out / "gaze" / "P01" / "report.json")["mesh"]["source"],
+            (out / "roi3d" / "auto" / "mesh_rois.ply").string());
   // Where a3d-eval looks for the SLAM trajectory and the mesh, and the model beside them.
   EXPECT_TRUE(fs::exists(out / "slam" / "trajectory.txt"));
   EXPECT_TRUE(fs::exists(out / "slam" / "model" / "model.json"));
@@ -98,8 +105,9 @@ TEST(WorkerCli, RunAllRunOneAndRefusals) {
                                                  testing::ShellQuote(dir / "broken-out")));
   EXPECT_EQ(broken.exit_code, 1);
   EXPECT_THAT(broken.out, ::testing::ContainsRegex("ingest +recordings/P01 +FAILED .*scene.mp4"));
-  // ingest scan, build-model and fuse-mesh succeed; the recording's later steps are skipped.
-  EXPECT_THAT(broken.out, HasSubstr("3 succeeded, 1 failed, 3 skipped"));
+  // ingest scan, build-model, fuse-mesh, detect-rois and project-rois succeed; the
+  // recording's later steps are skipped.
+  EXPECT_THAT(broken.out, HasSubstr("5 succeeded, 1 failed, 3 skipped"));
   EXPECT_THAT(broken.out, ::testing::ContainsRegex(
                               "localize-recording +recordings/P01 +skipped .*the ingest of recordings/P01 did not succeed"));
   EXPECT_THAT(broken.out, ::testing::ContainsRegex("map-gaze +recordings/P01 +skipped .*no camera trajectory"));

@@ -46,6 +46,16 @@ absl::StatusOr<std::vector<std::string>> GroundTruthPaths::Participants() const 
   return participants;
 }
 
+namespace {
+
+// project-rois' output folder (OUT/roi3d/auto/roi_faces.csv) when it is there, else the file.
+fs::path FirstExisting(const fs::path& preferred, const fs::path& otherwise) {
+  std::error_code error;
+  return fs::exists(preferred, error) ? preferred : otherwise;
+}
+
+}  // namespace
+
 ResultPaths::ResultPaths(const fs::path& results_dir)
     : dir(results_dir),
       slam_trajectory(dir / "slam" / "trajectory.txt"),
@@ -53,8 +63,8 @@ ResultPaths::ResultPaths(const fs::path& results_dir)
       localization_dir(dir / "localization"),
       gaze_dir(dir / "gaze"),
       roi2d_detections(dir / "roi2d" / "detections.csv"),
-      roi3d_auto(dir / "roi3d" / "auto.csv"),
-      roi3d_manual(dir / "roi3d" / "manual.csv"),
+      roi3d_auto(FirstExisting(dir / "roi3d" / "auto" / "roi_faces.csv", dir / "roi3d" / "auto.csv")),
+      roi3d_manual(FirstExisting(dir / "roi3d" / "manual" / "roi_faces.csv", dir / "roi3d" / "manual.csv")),
       aoi_stats_json(dir / "aoi" / "aoi_stats.json") {}
 
 fs::path ResultPaths::CameraTrajectory(const std::string& participant) const {

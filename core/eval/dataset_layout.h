@@ -37,8 +37,8 @@ struct ResultPaths {
   std::filesystem::path localization_dir;   // localization/
   std::filesystem::path gaze_dir;           // gaze/
   std::filesystem::path roi2d_detections;   // roi2d/detections.csv
-  std::filesystem::path roi3d_auto;         // roi3d/auto.csv
-  std::filesystem::path roi3d_manual;       // roi3d/manual.csv
+  std::filesystem::path roi3d_auto;         // roi3d/auto/roi_faces.csv (project-rois' folder), else roi3d/auto.csv
+  std::filesystem::path roi3d_manual;       // roi3d/manual/roi_faces.csv, else roi3d/manual.csv
   std::filesystem::path aoi_stats_json;     // aoi/aoi_stats.json
   std::filesystem::path CameraTrajectory(const std::string& participant) const;
   std::filesystem::path GazeHits(const std::string& participant) const;

@@ -195,9 +195,11 @@ class Evaluator {
     });
     GazeErrors all;
     Json per_participant = Json::object();
+    // Gaze hits carry the ROI definitions' ids (the labelled mesh's); so does the truth here.
+    A3D_ASSIGN_OR_RETURN(const RoiIdMap definition_ids, DefinitionIdsOfTrueRois(data_dir_));
     for (const std::string& participant : files.present()) {
-      A3D_ASSIGN_OR_RETURN(const std::vector<GazeTruthSample> truth,
-                           ReadGazeTruthCsv(truth_.GazeTruth(participant)));
+      A3D_ASSIGN_OR_RETURN(std::vector<GazeTruthSample> truth, ReadGazeTruthCsv(truth_.GazeTruth(participant)));
+      for (GazeTruthSample& sample : truth) sample.roi_id = DefinitionIdOf(definition_ids, sample.roi_id);
       A3D_ASSIGN_OR_RETURN(const std::vector<GazeHit> hits,
                            ReadGazeHitsCsv(results_.GazeHits(participant)));
       const GazeErrors errors = ComputeGazeErrors(truth, hits, truth_from_results_);

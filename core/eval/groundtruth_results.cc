@@ -34,12 +34,13 @@ absl::Status CopyFile(const fs::path& from, const fs::path& to) {
   return WriteFileAtomically(to, content);
 }
 
-absl::Status WriteTrueGazeHits(const fs::path& gaze_truth, const fs::path& gaze_hits) {
+absl::Status WriteTrueGazeHits(const fs::path& gaze_truth, const RoiIdMap& definition_ids, const fs::path& gaze_hits) {
   A3D_ASSIGN_OR_RETURN(const std::vector<GazeTruthSample> truth, ReadGazeTruthCsv(gaze_truth));
   std::vector<GazeHit> hits;
   hits.reserve(truth.size());
   for (const GazeTruthSample& sample : truth) {
-    hits.push_back(GazeHit{sample.timestamp_ns, sample.p_hit_world, sample.face_id, sample.roi_id});
+    hits.push_back(
+        GazeHit{sample.timestamp_ns, sample.p_hit_world, sample.face_id, DefinitionIdOf(definition_ids, sample.roi_id)});
   }
   A3D_RETURN_IF_ERROR(CreateParent(gaze_hits));
   return WriteGazeHitsCsv(hits, gaze_hits);
@@ -74,17 +75,17 @@ absl::Status WriteGroundTruthResults(const fs::path& data_dir, const fs::path& r
   const GroundTruthPaths truth(data_dir);
   const ResultPaths results(results_dir);
   A3D_ASSIGN_OR_RETURN(const std::vector<std::string> participants, truth.Participants());
+  // Results name ROIs by the definitions (docs/rois.md), so the truth's placements are
+  // written as their definitions' ids.
+  A3D_ASSIGN_OR_RETURN(const RoiIdMap definition_ids, DefinitionIdsOfTrueRois(data_dir));
   A3D_RETURN_IF_ERROR(CopyFile(truth.scan_trajectory, results.slam_trajectory));
   A3D_RETURN_IF_ERROR(CopyFile(truth.scene_ply, results.mesh_ply));
   for (const std::string& participant : participants) {
     A3D_RETURN_IF_ERROR(CopyFile(truth.CameraTrajectory(participant),
                                  results.CameraTrajectory(participant)));
-    A3D_RETURN_IF_ERROR(WriteTrueGazeHits(truth.GazeTruth(participant), results.GazeHits(participant)));
+    A3D_RETURN_IF_ERROR(WriteTrueGazeHits(truth.GazeTruth(participant), definition_ids, results.GazeHits(participant)));
     A3D_RETURN_IF_ERROR(WriteTrueFixations(truth.GazeTruth(participant), results.Fixations(participant)));
   }
-  // Results name ROIs by the definitions (docs/rois.md), so the truth's placements are
-  // written as their definitions' ids.
-  A3D_ASSIGN_OR_RETURN(const RoiIdMap definition_ids, DefinitionIdsOfTrueRois(data_dir));
   if (definition_ids.empty()) {
     A3D_RETURN_IF_ERROR(CopyFile(truth.roi2d_csv, results.roi2d_detections));
   } else {
