@@ -399,7 +399,7 @@ class CommandLine {
 
     CLI::App* polygons = Noun("roi-polygons", "Upload, show and delete a scan's manual 2D ROI polygons");
     CLI::App* polygons_upload = Verb(polygons, "upload",
-                                     "Upload FILE.csv (detections.csv columns); project-rois uses it with --param source=manual",
+                                     "Upload FILE.csv (detections.csv columns); project-rois uses it with --param polygon_source=manual",
                                      [this](const CommandContext& ctx) { return RoiPolygonsUpload(ctx, scan_id_, path_); });
     AddScan(polygons_upload);
     AddPositional(polygons_upload, "FILE", path_, "CSV: frame_index,timestamp_ns,roi_id,polygon_px[,part,score,inliers]");

@@ -235,16 +235,17 @@ absl::Status ServiceImpl::ResolveJobInputs(const pb::Job& job, bool required,
 
 namespace {
 
-// Parameter `source` of project-rois: where its 2D polygons come from.
+// Parameter `polygon_source` of project-rois (read by the server; the stage's own `source`
+// names the frames the polygons count): where its 2D polygons come from.
 absl::StatusOr<bool> ManualPolygonsParameter(const pb::Job& job) {
   const auto& fields = job.parameters().fields();
-  const auto it = fields.find("source");
+  const auto it = fields.find("polygon_source");
   if (it == fields.end()) return false;
   if (it->second.kind_case() == google::protobuf::Value::kStringValue) {
     if (it->second.string_value() == "manual") return true;
     if (it->second.string_value() == "auto") return false;
   }
-  return absl::InvalidArgumentError("parameter 'source' must be \"auto\" (detect-rois' detections, the default) or "
+  return absl::InvalidArgumentError("parameter 'polygon_source' must be \"auto\" (detect-rois' detections, the default) or "
                                     "\"manual\" (the scan's uploaded polygons)");
 }
 
@@ -313,7 +314,7 @@ absl::StatusOr<ServiceImpl::ProjectionInputs> ServiceImpl::ProjectionMeshAndPose
 
 // detect-rois: "definitions", the study's definitions folder. project-rois also takes the
 // model's "trajectory" and the scan's "mesh" (ProjectionMeshAndPoses) and the 2D "polygons"
-// (a detect-rois dependency's detections, else the scan's newest; with source=manual the
+// (a detect-rois dependency's detections, else the scan's newest; with polygon_source=manual the
 // scan's uploaded polygons).
 absl::Status ServiceImpl::ResolveRoiJobInputs(const pb::Job& job, bool required,
                                               std::map<std::string, pb::BlobRef>* inputs) {
@@ -364,9 +365,9 @@ absl::Status ServiceImpl::ResolveRoiJobInputs(const pb::Job& job, bool required,
   } else if (required) {
     return absl::FailedPreconditionError(
         manual ? absl::StrCat("no manual ROI polygons of scan ", scan_id, ": upload them with `a3d roi-polygons upload --scan ",
-                              scan_id, " FILE.csv` (or submit without source=manual to use detect-rois' detections)")
+                              scan_id, " FILE.csv` (or submit without polygon_source=manual to use detect-rois' detections)")
                : absl::StrCat("no ROI detections of scan ", scan_id, ": run detect-rois on it first (or upload manual "
-                              "polygons with `a3d roi-polygons upload` and submit with source=manual)"));
+                              "polygons with `a3d roi-polygons upload` and submit with polygon_source=manual)"));
   }
   return absl::OkStatus();
 }

@@ -152,7 +152,7 @@ class RoisTest : public ::testing::Test {
     if (scan != 0) request.mutable_subject()->mutable_scan_id()->set_value(scan);
     if (recording != 0) request.mutable_subject()->mutable_recording_id()->set_value(recording);
     for (int64_t id : after) request.add_depends_on()->set_value(id);
-    if (!source.empty()) (*request.mutable_parameters()->mutable_fields())["source"].set_string_value(source);
+    if (!source.empty()) (*request.mutable_parameters()->mutable_fields())["polygon_source"].set_string_value(source);
     return service_->SubmitJob(admin_, request);
   }
 
@@ -688,7 +688,7 @@ TEST_F(RoisTest, ProjectRoisWithSourceManualTakesTheScansUploadedPolygons) {
   const std::string id = std::to_string(scan);
   EXPECT_EQ(Get(without.id().value()).last_error(),
             "no manual ROI polygons of scan " + id + ": upload them with `a3d roi-polygons upload --scan " + id +
-                " FILE.csv` (or submit without source=manual to use detect-rois' detections)");
+                " FILE.csv` (or submit without polygon_source=manual to use detect-rois' detections)");
   const pb::Job automatic = Submit("project-rois", scan, 0);
   EXPECT_FALSE(Lease().has_value());
   EXPECT_THAT(Get(automatic.id().value()).last_error(), HasSubstr("no ROI detections of scan " + id + ": run detect-rois"));
