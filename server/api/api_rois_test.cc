@@ -29,6 +29,9 @@ TEST_F(ApiTest, EveryRoiRouteTranslatesIntoItsServiceCall) {
        R"(model_id { value: 3 } roi_faces { sha256: "ef" } rois { sha256: "01" })"},
       {"DELETE", "/v1/models/3/rois", "", "DeleteModelRois", "model_id { value: 3 }"},
       {"DELETE", "/v1/models/3/rois/7", "", "DeleteModelRoi", "model_id { value: 3 } roi_id { value: 7 }"},
+      {"PUT", "/v1/models/3/rois3d", R"({"rois3d":{"sha256":"45"}})", "SetModelManualRois",
+       R"(model_id { value: 3 } rois3d { sha256: "45" })"},
+      {"DELETE", "/v1/models/3/rois3d", "", "DeleteModelManualRois", "model_id { value: 3 }"},
       {"PUT", "/v1/scans/6/roi-polygons", R"({"csv":{"sha256":"23"}})", "SetScanRoiPolygons",
        R"(scan_id { value: 6 } csv { sha256: "23" })"},
       {"GET", "/v1/scans/6/roi-polygons", "", "GetScanRoiPolygons", "scan_id { value: 6 }"},
@@ -105,6 +108,13 @@ TEST_F(ApiTest, EveryRoiRpcForwardsItsRequest) {
   pb::DeleteModelRoisRequest clear_model;
   clear_model.mutable_model_id()->set_value(3);
   ExpectForwarded(*rois, &RS::DeleteModelRois, clear_model, "DeleteModelRois");
+  pb::SetModelManualRoisRequest manual;
+  manual.mutable_model_id()->set_value(3);
+  manual.mutable_rois3d()->set_sha256("45");
+  ExpectForwarded(*rois, &RS::SetModelManualRois, manual, "SetModelManualRois");
+  pb::DeleteModelManualRoisRequest delete_manual;
+  delete_manual.mutable_model_id()->set_value(3);
+  ExpectForwarded(*rois, &RS::DeleteModelManualRois, delete_manual, "DeleteModelManualRois");
   pb::SetScanRoiPolygonsRequest polygons;
   polygons.mutable_scan_id()->set_value(6);
   polygons.mutable_csv()->set_sha256("23");

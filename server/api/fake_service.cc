@@ -403,6 +403,20 @@ absl::StatusOr<pb::ScanRoiPolygons> FakeService::DeleteScanRoiPolygons(const Pri
   return response;
 }
 
+absl::StatusOr<pb::ModelRois> FakeService::SetModelManualRois(const Principal& p, const pb::SetModelManualRoisRequest& r) {
+  A3D_FAKE_ENTER("SetModelManualRois", p, r);
+  pb::ModelRois response;
+  *response.mutable_model_id() = r.model_id();
+  return response;
+}
+
+absl::StatusOr<pb::ModelRois> FakeService::DeleteModelManualRois(const Principal& p, const pb::DeleteModelManualRoisRequest& r) {
+  A3D_FAKE_ENTER("DeleteModelManualRois", p, r);
+  pb::ModelRois response;
+  *response.mutable_model_id() = r.model_id();
+  return response;
+}
+
 absl::StatusOr<pb::Upload> FakeService::CreateUpload(const Principal& p, const pb::CreateUploadRequest& r) {
   A3D_FAKE_ENTER("CreateUpload", p, r);
   std::lock_guard<std::mutex> lock(mutex_);

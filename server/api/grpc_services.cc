@@ -117,6 +117,8 @@ class RoiGrpc final : public pb::RoiService::Service {
   A3D_GRPC_UNARY(RoiService, ReplaceModelRois, ReplaceModelRoisRequest, ModelRois)
   A3D_GRPC_UNARY(RoiService, DeleteModelRoi, DeleteModelRoiRequest, ModelRois)
   A3D_GRPC_UNARY(RoiService, DeleteModelRois, DeleteModelRoisRequest, ModelRois)
+  A3D_GRPC_UNARY(RoiService, SetModelManualRois, SetModelManualRoisRequest, ModelRois)
+  A3D_GRPC_UNARY(RoiService, DeleteModelManualRois, DeleteModelManualRoisRequest, ModelRois)
   A3D_GRPC_UNARY(RoiService, SetScanRoiPolygons, SetScanRoiPolygonsRequest, ScanRoiPolygons)
   A3D_GRPC_UNARY(RoiService, GetScanRoiPolygons, GetScanRoiPolygonsRequest, ScanRoiPolygons)
   A3D_GRPC_UNARY(RoiService, DeleteScanRoiPolygons, DeleteScanRoiPolygonsRequest, ScanRoiPolygons)

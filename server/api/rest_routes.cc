@@ -496,6 +496,12 @@ void AddRestRoutes(const RestRouteContext* c, RestRouter* router) {
               JsonRoute(c, Body::kNone, &S::DeleteModelRoi,
                         TwoIdsFromPath(&pb::DeleteModelRoiRequest::mutable_model_id, "modelId",
                                        &pb::DeleteModelRoiRequest::mutable_roi_id, "roiId")));
+  router->Add("PUT", "/v1/models/{id}/rois3d",
+              JsonRoute(c, Body::kJson, &S::SetModelManualRois,
+                        IdFromPath(&pb::SetModelManualRoisRequest::mutable_model_id, "modelId")));
+  router->Add("DELETE", "/v1/models/{id}/rois3d",
+              JsonRoute(c, Body::kNone, &S::DeleteModelManualRois,
+                        IdFromPath(&pb::DeleteModelManualRoisRequest::mutable_model_id, "modelId")));
   router->Add("PUT", "/v1/scans/{id}/roi-polygons",
               JsonRoute(c, Body::kJson, &S::SetScanRoiPolygons,
                         IdFromPath(&pb::SetScanRoiPolygonsRequest::mutable_scan_id, "scanId")));

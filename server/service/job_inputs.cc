@@ -309,13 +309,17 @@ absl::StatusOr<ServiceImpl::ProjectionInputs> ServiceImpl::ProjectionMeshAndPose
   ProjectionInputs found;
   found.trajectory = model ? FileOf(model->files(), "trajectory") : std::nullopt;
   found.mesh = mesh;
+  if (model) {
+    A3D_ASSIGN_OR_RETURN(found.rois3d, ModelManualRois(model->id().value()));
+  }
   return found;
 }
 
 // detect-rois: "definitions", the study's definitions folder. project-rois also takes the
-// model's "trajectory" and the scan's "mesh" (ProjectionMeshAndPoses) and the 2D "polygons"
-// (a detect-rois dependency's detections, else the scan's newest; with polygon_source=manual the
-// scan's uploaded polygons).
+// model's "trajectory" and the scan's "mesh" (ProjectionMeshAndPoses), the model's manual 3D
+// ROIs as "rois3d" when it has some, and the 2D "polygons" (a detect-rois dependency's
+// detections, else the scan's newest; with polygon_source=manual the scan's uploaded
+// polygons), which manual 3D ROIs make optional unless polygon_source=manual.
 absl::Status ServiceImpl::ResolveRoiJobInputs(const pb::Job& job, bool required,
                                               std::map<std::string, pb::BlobRef>* inputs) {
   const int64_t study_id = job.study_id().value();
@@ -360,9 +364,10 @@ absl::Status ServiceImpl::ResolveRoiJobInputs(const pb::Job& job, bool required,
       if (!polygons && SameSubject(detection.subject(), job.subject())) polygons = FileOf(detection.outputs(), "detections");
     }
   }
+  if (projection.rois3d) (*inputs)["rois3d"] = *projection.rois3d;
   if (polygons) {
     (*inputs)["polygons"] = *polygons;
-  } else if (required) {
+  } else if (required && (manual || !projection.rois3d)) {  // manual 3D ROIs alone are enough
     return absl::FailedPreconditionError(
         manual ? absl::StrCat("no manual ROI polygons of scan ", scan_id, ": upload them with `a3d roi-polygons upload --scan ",
                               scan_id, " FILE.csv` (or submit without polygon_source=manual to use detect-rois' detections)")

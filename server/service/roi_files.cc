@@ -239,6 +239,82 @@ absl::StatusOr<std::string> RemoveRoiFromModelRoisJson(std::string_view text, in
   return file.dump(2) + "\n";
 }
 
+namespace {
+
+absl::Status PointMember(const json& object, const char* key, const std::string& where) {
+  const auto it = object.find(key);
+  if (it == object.end() || !it->is_array() || it->size() != 3) {
+    return absl::InvalidArgumentError(absl::StrCat(where, ": '", key, "' must be a point [x, y, z] in metres"));
+  }
+  for (const json& value : *it) {
+    if (!value.is_number() || !std::isfinite(value.get<double>())) {
+      return absl::InvalidArgumentError(absl::StrCat(where, ": '", key, "' must hold finite numbers, got ", it->dump()));
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status CheckManualShape(const json& entry, const std::string& where) {
+  const int shapes = static_cast<int>(entry.contains("faces")) + static_cast<int>(entry.contains("box")) +
+                     static_cast<int>(entry.contains("polygon"));
+  if (shapes != 1) {
+    return absl::InvalidArgumentError(absl::StrCat(where, ": want exactly one of 'faces', 'box', 'polygon'"));
+  }
+  if (entry.contains("faces")) {
+    const json& faces = entry["faces"];
+    if (!faces.is_array() || faces.empty()) return absl::InvalidArgumentError(absl::StrCat(where, ": 'faces' must be a non-empty array"));
+    for (const json& face : faces) {
+      if (!face.is_number_integer() || face.get<int64_t>() < 0) {
+        return absl::InvalidArgumentError(absl::StrCat(where, ": 'faces' must hold face ids (integers >= 0), got ", face.dump()));
+      }
+    }
+  } else if (entry.contains("box")) {
+    const json& box = entry["box"];
+    if (!box.is_object()) return absl::InvalidArgumentError(absl::StrCat(where, ": 'box' must be {\"min_m\", \"max_m\"}"));
+    A3D_RETURN_IF_ERROR(PointMember(box, "min_m", where + ".box"));
+    A3D_RETURN_IF_ERROR(PointMember(box, "max_m", where + ".box"));
+    for (int k = 0; k < 3; ++k) {
+      if (box["min_m"][k].get<double>() > box["max_m"][k].get<double>()) {
+        return absl::InvalidArgumentError(absl::StrCat(where, ": the box is inverted (min_m > max_m)"));
+      }
+    }
+  } else {
+    const json& polygon = entry["polygon"];
+    if (!polygon.is_object() || !polygon.contains("vertices_m") || !polygon["vertices_m"].is_array() ||
+        polygon["vertices_m"].size() < 3) {
+      return absl::InvalidArgumentError(absl::StrCat(where, ": 'polygon' must have 'vertices_m', at least 3 points"));
+    }
+    for (const json& vertex : polygon["vertices_m"]) {
+      A3D_RETURN_IF_ERROR(PointMember(json{{"vertex", vertex}}, "vertex", where + ".polygon.vertices_m"));
+    }
+    if (polygon.contains("thickness_m") &&
+        (!polygon["thickness_m"].is_number() || !(polygon["thickness_m"].get<double>() > 0))) {
+      return absl::InvalidArgumentError(absl::StrCat(where, ": 'thickness_m' must be a positive number"));
+    }
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<std::vector<int64_t>> ParseManualRois3dJson(std::string_view text, std::string_view source) {
+  A3D_ASSIGN_OR_RETURN(const json file, ParseJsonObject(text, source));
+  A3D_ASSIGN_OR_RETURN(const json* entries, RoisArray(file, source));
+  if (entries->empty()) return absl::InvalidArgumentError(absl::StrCat(ToAbsl(source), ": no ROIs"));
+  std::set<int64_t> ids;
+  for (size_t i = 0; i < entries->size(); ++i) {
+    const json& entry = (*entries)[i];
+    std::string where = absl::StrCat(ToAbsl(source), ": rois[", i, "]");
+    if (!entry.is_object()) return absl::InvalidArgumentError(absl::StrCat(where, ": not a JSON object"));
+    A3D_ASSIGN_OR_RETURN(const int64_t id, IntMember(entry, "id", where));
+    where = absl::StrCat(where, " (id ", id, ")");
+    if (id <= 0) return absl::InvalidArgumentError(absl::StrCat(where, ": the id must be a positive integer"));
+    A3D_RETURN_IF_ERROR(CheckManualShape(entry, where));
+    ids.insert(id);
+  }
+  return std::vector<int64_t>(ids.begin(), ids.end());
+}
+
 absl::StatusOr<std::map<int64_t, int64_t>> ParseRoiFacesCsv(std::string_view text, std::string_view source) {
   DelimitedTextOptions options;
   options.delimiter = ',';

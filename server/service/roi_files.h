@@ -46,6 +46,11 @@ absl::StatusOr<std::map<int64_t, int64_t>> ParseRoiFacesCsv(std::string_view tex
 // roi_faces.csv without the rows of ROI `roi_id`, as face_id,roi_id.
 absl::StatusOr<std::string> RemoveRoiFromRoiFacesCsv(std::string_view text, int64_t roi_id);
 
+// Manual 3D ROIs (rois3d.json): {"rois": [{"id", and exactly one of "faces" (face ids),
+// "box" {"min_m", "max_m"} or "polygon" {"vertices_m", "thickness_m"}}]}; the ids used,
+// distinct and ascending. Face ids are checked against the mesh by project-rois.
+absl::StatusOr<std::vector<int64_t>> ParseManualRois3dJson(std::string_view text, std::string_view source);
+
 // Manual 2D polygons in detections.csv's columns: frame_index >= 0, timestamp_ns, roi_id > 0,
 // polygon_px (at least 3 finite "x y" pairs); part (>= 0), score, inliers optional. Fills
 // polygons, frames and roi_ids of the answer.

@@ -5,6 +5,8 @@
 #include <map>
 #include <set>
 
+#include <nlohmann/json.hpp>
+
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "core/scan/scan_summary.h"
@@ -272,6 +274,22 @@ absl::StatusOr<pb::ModelRois> ServiceImpl::LoadModelRois(const pb::Model& model)
   *rois.mutable_model_id() = model.id();
   *rois.mutable_study_id() = model.study_id();
   *rois.mutable_scan_id() = model.scan_id();
+  rois.clear_manual_rois3d();
+  rois.clear_manual_roi_ids();
+  A3D_ASSIGN_OR_RETURN(Statement manual,
+                       db_->Prepare("SELECT rois3d_sha256, roi_ids_json FROM model_manual_rois WHERE model_id = ?"));
+  manual.Bind(1, model.id().value());
+  A3D_ASSIGN_OR_RETURN(const bool has_manual, manual.Step());
+  if (has_manual) {
+    const std::string sha = manual.ColumnText(0);
+    const nlohmann::json ids = nlohmann::json::parse(manual.ColumnText(1), nullptr, /*allow_exceptions=*/false);
+    A3D_ASSIGN_OR_RETURN(*rois.mutable_manual_rois3d(), LoadBlob(sha));
+    if (ids.is_array()) {
+      for (const nlohmann::json& id : ids) {
+        if (id.is_number_integer()) rois.add_manual_roi_ids()->set_value(id.get<int64_t>());
+      }
+    }
+  }
   return rois;
 }
 
@@ -290,7 +308,10 @@ absl::Status ServiceImpl::SaveModelRois(const pb::ModelRois& rois) {
   } else {
     upsert.BindNull(4);
   }
-  upsert.Bind(5, ToJson(rois)).Bind(6, rois.updated_unix_ns());
+  pb::ModelRois stored = rois;  // the manual 3D ROIs have their own table
+  stored.clear_manual_rois3d();
+  stored.clear_manual_roi_ids();
+  upsert.Bind(5, ToJson(stored)).Bind(6, rois.updated_unix_ns());
   return upsert.Run();
 }
 
@@ -450,6 +471,60 @@ absl::StatusOr<pb::ModelRois> ServiceImpl::DeleteModelRois(const Principal& prin
   pb::ModelRois none;
   *none.mutable_model_id() = model.id();
   A3D_RETURN_IF_ERROR(db_->Transaction([&] { return SaveModelRois(none); }));
+  return LoadModelRois(model);
+}
+
+absl::StatusOr<std::optional<pb::BlobRef>> ServiceImpl::ModelManualRois(int64_t model_id) {
+  A3D_ASSIGN_OR_RETURN(Statement query, db_->Prepare("SELECT rois3d_sha256 FROM model_manual_rois WHERE model_id = ?"));
+  query.Bind(1, model_id);
+  A3D_ASSIGN_OR_RETURN(const bool found, query.Step());
+  if (!found) return std::optional<pb::BlobRef>();
+  A3D_ASSIGN_OR_RETURN(pb::BlobRef blob, LoadBlob(query.ColumnText(0)));
+  return std::optional<pb::BlobRef>(std::move(blob));
+}
+
+absl::StatusOr<pb::ModelRois> ServiceImpl::SetModelManualRois(const Principal& principal,
+                                                              const pb::SetModelManualRoisRequest& request) {
+  pb::Model model;
+  pb::BlobRef rois3d;
+  std::set<int64_t> defined;
+  {
+    std::lock_guard lock(mu_);
+    A3D_ASSIGN_OR_RETURN(model, LoadModel(request.model_id().value()));
+    A3D_RETURN_IF_ERROR(Authorize(principal, Action::kWriteAnalysis, model.study_id().value()));
+    if (request.rois3d().sha256().empty()) return absl::InvalidArgumentError("rois3d is missing: upload rois3d.json first");
+    A3D_ASSIGN_OR_RETURN(rois3d, RequireStudyBlob(request.rois3d().sha256(), model.study_id().value()));
+    A3D_ASSIGN_OR_RETURN(const pb::RoiDefinitions definitions, LoadRoiDefinitions(model.study_id().value()));
+    for (const pb::Roi& roi : definitions.rois()) defined.insert(roi.id().value());
+  }
+  A3D_ASSIGN_OR_RETURN(const std::string text, blobs_->ReadAll(rois3d.sha256()));
+  A3D_ASSIGN_OR_RETURN(const std::vector<int64_t> ids, ParseManualRois3dJson(text, "rois3d.json"));
+  for (const int64_t id : ids) {
+    if (!defined.empty() && !defined.count(id)) {
+      return absl::InvalidArgumentError(absl::StrCat("rois3d.json: ROI ", id, " is not among the ROI definitions of study ",
+                                                     model.study_id().value()));
+    }
+  }
+  std::lock_guard lock(mu_);
+  A3D_ASSIGN_OR_RETURN(Statement upsert,
+                       db_->Prepare("INSERT OR REPLACE INTO model_manual_rois (model_id, study_id, rois3d_sha256, "
+                                    "roi_ids_json, updated_unix_ns) VALUES (?, ?, ?, ?, ?)"));
+  upsert.Bind(1, model.id().value()).Bind(2, model.study_id().value()).Bind(3, rois3d.sha256())
+      .Bind(4, nlohmann::json(ids).dump()).Bind(5, Now());
+  A3D_RETURN_IF_ERROR(upsert.Run());
+  return LoadModelRois(model);
+}
+
+absl::StatusOr<pb::ModelRois> ServiceImpl::DeleteModelManualRois(const Principal& principal,
+                                                                 const pb::DeleteModelManualRoisRequest& request) {
+  std::lock_guard lock(mu_);
+  A3D_ASSIGN_OR_RETURN(const pb::Model model, LoadModel(request.model_id().value()));
+  A3D_RETURN_IF_ERROR(Authorize(principal, Action::kWriteAnalysis, model.study_id().value()));
+  A3D_ASSIGN_OR_RETURN(const std::optional<pb::BlobRef> manual, ModelManualRois(model.id().value()));
+  if (!manual) return absl::NotFoundError(absl::StrCat("model ", model.id().value(), " has no manual 3D ROIs"));
+  A3D_ASSIGN_OR_RETURN(Statement remove, db_->Prepare("DELETE FROM model_manual_rois WHERE model_id = ?"));
+  remove.Bind(1, model.id().value());
+  A3D_RETURN_IF_ERROR(remove.Run());
   return LoadModelRois(model);
 }
 

@@ -675,6 +675,54 @@ TEST_F(RoisTest, ProjectRoisPairsTheMeshWithThePosesItWasFusedWith) {
   EXPECT_EQ(later.inputs().at("trajectory").sha256(), poses_b.sha256());
 }
 
+TEST_F(RoisTest, ManualThreeDRoisOfAModelAreCheckedListedAndGoToProjectRoisWithoutPolygons) {
+  ASSERT_TRUE(SetDefinitions(TwoRoiFolder()).ok());
+  const int64_t scan = MakeScan();
+  RunNext("ingest", {});
+  const int64_t model = MakeModel(scan, Blob("# poses\n"));
+  Submit("fuse-mesh", scan, 0);
+  RunNext("fuse-mesh", {{"mesh", Blob("ply")}});
+  const auto set = [&](const std::string& json) {
+    pb::SetModelManualRoisRequest request;
+    request.mutable_model_id()->set_value(model);
+    *request.mutable_rois3d() = Blob(json, "application/json");
+    return service_->SetModelManualRois(admin_, request);
+  };
+  EXPECT_THAT(std::string(set(R"({"rois": [{"id": 1, "faces": [3], "box": {"min_m": [0, 0, 0], "max_m": [1, 1, 1]}}]})")
+                              .status().message()),
+              HasSubstr("rois3d.json: rois[0] (id 1): want exactly one of 'faces', 'box', 'polygon'"));
+  EXPECT_THAT(std::string(set(R"({"rois": [{"id": 2, "box": {"min_m": [0, 0, 2], "max_m": [1, 1, 1]}}]})").status().message()),
+              HasSubstr("the box is inverted"));
+  EXPECT_THAT(std::string(set(R"({"rois": [{"id": 9, "faces": [3]}]})").status().message()),
+              HasSubstr("rois3d.json: ROI 9 is not among the ROI definitions of study"));
+  const std::string good = R"({"rois": [{"id": 2, "faces": [3, 4]}, {"id": 1, "box": {"min_m": [0, 0, 0], "max_m": [1, 1, 1]}},
+                                        {"id": 2, "polygon": {"vertices_m": [[0, 0, 0], [1, 0, 0], [1, 0, 1]], "thickness_m": 0.02}}]})";
+  auto stored = set(good);
+  ASSERT_TRUE(stored.ok()) << stored.status();
+  EXPECT_EQ(stored->manual_rois3d().sha256(), Sha256Hex(good));
+  ASSERT_EQ(stored->manual_roi_ids_size(), 2);
+  EXPECT_EQ(stored->manual_roi_ids(0).value(), 1);
+  EXPECT_EQ(ModelRoisOf(model).manual_rois3d().sha256(), Sha256Hex(good)) << "listed with the model's ROIs";
+
+  // No detections, but manual 3D ROIs: project-rois runs with them.
+  Submit("project-rois", scan, 0);
+  auto lease = Lease();
+  ASSERT_TRUE(lease.has_value());
+  EXPECT_EQ(lease->job().inputs().at("rois3d").sha256(), Sha256Hex(good));
+  EXPECT_FALSE(lease->job().inputs().count("polygons"));
+  Succeed(*lease, {{"roi_faces", Blob(kRoiFaces)}, {"rois", Blob(kRoisJson)}, {"mesh_rois", Blob("ply labelled")}});
+  EXPECT_EQ(ModelRoisOf(model).manual_rois3d().sha256(), Sha256Hex(good)) << "project-rois' results keep them";
+  EXPECT_EQ(ModelRoisOf(model).rois_size(), 2);
+
+  pb::DeleteModelManualRoisRequest remove;
+  remove.mutable_model_id()->set_value(model);
+  auto removed = service_->DeleteModelManualRois(admin_, remove);
+  ASSERT_TRUE(removed.ok()) << removed.status();
+  EXPECT_FALSE(removed->has_manual_rois3d());
+  EXPECT_EQ(removed->rois_size(), 2) << "the projected ROIs stay";
+  EXPECT_EQ(service_->DeleteModelManualRois(admin_, remove).status().code(), absl::StatusCode::kNotFound);
+}
+
 TEST_F(RoisTest, ProjectRoisWithSourceManualTakesTheScansUploadedPolygons) {
   ASSERT_TRUE(SetDefinitions(TwoRoiFolder()).ok());
   const int64_t scan = MakeScan();

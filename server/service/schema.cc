@@ -151,7 +151,8 @@ CREATE TABLE capture_sessions (
 
 // Version 2 (issue 8, docs/rois.md): the ROI definitions of a study (the lab's ids, names and
 // part images; roi_definition_sets holds the folder the jobs get as input "definitions"), the
-// 3D ROIs of a model and the manual 2D polygons of a scan.
+// 3D ROIs of a model (and the manual 3D ROIs a lab drew on it) and the manual 2D polygons of
+// a scan.
 constexpr char kSchemaV2[] = R"sql(
 CREATE TABLE roi_definitions (
   study_id INTEGER NOT NULL REFERENCES studies(id),
@@ -173,6 +174,13 @@ CREATE TABLE model_rois (
   source INTEGER NOT NULL,              -- attention3d.v1.RoiSource
   job_id INTEGER REFERENCES jobs(id),
   rois_json TEXT NOT NULL,              -- ModelRois
+  updated_unix_ns INTEGER NOT NULL
+);
+CREATE TABLE model_manual_rois (
+  model_id INTEGER PRIMARY KEY REFERENCES models(id),
+  study_id INTEGER NOT NULL REFERENCES studies(id),
+  rois3d_sha256 TEXT NOT NULL REFERENCES blobs(sha256),   -- rois3d.json
+  roi_ids_json TEXT NOT NULL,           -- [id, ...]
   updated_unix_ns INTEGER NOT NULL
 );
 CREATE TABLE scan_roi_polygons (

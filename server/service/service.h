@@ -125,6 +125,8 @@ class Service {
   virtual absl::StatusOr<pb::ModelRois> ReplaceModelRois(const Principal&, const pb::ReplaceModelRoisRequest&) = 0;
   virtual absl::StatusOr<pb::ModelRois> DeleteModelRoi(const Principal&, const pb::DeleteModelRoiRequest&) = 0;
   virtual absl::StatusOr<pb::ModelRois> DeleteModelRois(const Principal&, const pb::DeleteModelRoisRequest&) = 0;
+  virtual absl::StatusOr<pb::ModelRois> SetModelManualRois(const Principal&, const pb::SetModelManualRoisRequest&) = 0;
+  virtual absl::StatusOr<pb::ModelRois> DeleteModelManualRois(const Principal&, const pb::DeleteModelManualRoisRequest&) = 0;
   // Manual 2D polygons of a scan (project-rois' input with polygon_source=manual).
   virtual absl::StatusOr<pb::ScanRoiPolygons> SetScanRoiPolygons(const Principal&, const pb::SetScanRoiPolygonsRequest&) = 0;
   virtual absl::StatusOr<pb::ScanRoiPolygons> GetScanRoiPolygons(const Principal&, const pb::GetScanRoiPolygonsRequest&) = 0;

@@ -65,6 +65,8 @@ class ServiceImpl final : public Service {
   absl::StatusOr<pb::ModelRois> ReplaceModelRois(const Principal&, const pb::ReplaceModelRoisRequest&) override;
   absl::StatusOr<pb::ModelRois> DeleteModelRoi(const Principal&, const pb::DeleteModelRoiRequest&) override;
   absl::StatusOr<pb::ModelRois> DeleteModelRois(const Principal&, const pb::DeleteModelRoisRequest&) override;
+  absl::StatusOr<pb::ModelRois> SetModelManualRois(const Principal&, const pb::SetModelManualRoisRequest&) override;
+  absl::StatusOr<pb::ModelRois> DeleteModelManualRois(const Principal&, const pb::DeleteModelManualRoisRequest&) override;
   absl::StatusOr<pb::ScanRoiPolygons> SetScanRoiPolygons(const Principal&, const pb::SetScanRoiPolygonsRequest&) override;
   absl::StatusOr<pb::ScanRoiPolygons> GetScanRoiPolygons(const Principal&, const pb::GetScanRoiPolygonsRequest&) override;
   absl::StatusOr<pb::ScanRoiPolygons> DeleteScanRoiPolygons(const Principal&, const pb::DeleteScanRoiPolygonsRequest&) override;
@@ -183,11 +185,14 @@ class ServiceImpl final : public Service {
   absl::Status SaveModelRois(const pb::ModelRois& rois);  // no files: removes the row
   absl::Status RecordModelRois(const pb::Job& job, const pb::CompleteJobRequest& request);
   absl::StatusOr<std::optional<pb::ScanRoiPolygons>> LoadScanRoiPolygons(int64_t scan_id);
+  // The model's manual 3D ROIs (rois3d.json), or nullopt.
+  absl::StatusOr<std::optional<pb::BlobRef>> ModelManualRois(int64_t model_id);
   // Inputs of detect-rois and project-rois (job_inputs.cc).
   absl::Status ResolveRoiJobInputs(const pb::Job& job, bool required, std::map<std::string, pb::BlobRef>* inputs);
   struct ProjectionInputs {
     std::optional<pb::BlobRef> trajectory;  // the model's poses
     std::optional<pb::BlobRef> mesh;        // fused in the same frame when one is
+    std::optional<pb::BlobRef> rois3d;      // the model's manual 3D ROIs
   };
   absl::StatusOr<ProjectionInputs> ProjectionMeshAndPoses(const pb::Job& job);
   // map-gaze's ROI-labelled mesh: a project-rois dependency's mesh_rois, else that of the model
