@@ -396,6 +396,16 @@ class CommandLine {
                                  });
     AddModel(rois_delete);
     AddRoiIdOrAll(rois_delete);
+    CLI::App* manual_upload = Verb(rois, "manual-upload",
+                                   "Store manual 3D ROIs (rois3d.json: faces, boxes, polygons) for the model's next project-rois",
+                                   [this](const CommandContext& ctx) {
+                                     return ModelManualRoisUpload(ctx, model_rois_.model_id, path_);
+                                   });
+    AddModel(manual_upload);
+    AddPositional(manual_upload, "FILE", path_, "rois3d.json (docs/rois.md, \"Manual 3D ROIs\")");
+    CLI::App* manual_delete = Verb(rois, "manual-delete", "Delete the model's manual 3D ROIs",
+                                   [this](const CommandContext& ctx) { return ModelManualRoisDelete(ctx, model_rois_.model_id); });
+    AddModel(manual_delete);
 
     CLI::App* polygons = Noun("roi-polygons", "Upload, show and delete a scan's manual 2D ROI polygons");
     CLI::App* polygons_upload = Verb(polygons, "upload",

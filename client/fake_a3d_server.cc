@@ -512,6 +512,29 @@ class Rois final : public pb::RoiService::Service {
     *response = found->second;
     return Status::OK;
   }
+  Status SetModelManualRois(ServerContext* context, const pb::SetModelManualRoisRequest* request,
+                            pb::ModelRois* response) override {
+    FAKE_AUTHENTICATE(context);
+    std::lock_guard lock(state_->mutex);
+    const auto found = state_->model_rois.find(request->model_id().value());
+    if (found == state_->model_rois.end()) return NoModel(request->model_id().value());
+    *found->second.mutable_manual_rois3d() = request->rois3d();
+    found->second.clear_manual_roi_ids();
+    found->second.add_manual_roi_ids()->set_value(1);
+    *response = found->second;
+    return Status::OK;
+  }
+  Status DeleteModelManualRois(ServerContext* context, const pb::DeleteModelManualRoisRequest* request,
+                               pb::ModelRois* response) override {
+    FAKE_AUTHENTICATE(context);
+    std::lock_guard lock(state_->mutex);
+    const auto found = state_->model_rois.find(request->model_id().value());
+    if (found == state_->model_rois.end()) return NoModel(request->model_id().value());
+    found->second.clear_manual_rois3d();
+    found->second.clear_manual_roi_ids();
+    *response = found->second;
+    return Status::OK;
+  }
   Status SetScanRoiPolygons(ServerContext* context, const pb::SetScanRoiPolygonsRequest* request,
                             pb::ScanRoiPolygons* response) override {
     FAKE_AUTHENTICATE(context);

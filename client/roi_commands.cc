@@ -1,4 +1,4 @@
-// `a3d roi-definitions upload|list|delete`, `a3d rois list|replace|delete` and
+// `a3d roi-definitions upload|list|delete`, `a3d rois list|replace|delete|manual-upload|manual-delete` and
 // `a3d roi-polygons upload|show|delete` (RoiService, docs/rois.md).
 #include <fmt/format.h>
 
@@ -93,6 +93,11 @@ void PrintModelRois(const CommandContext& ctx, const pb::ModelRois& rois) {
     return;
   }
   const int64_t model_id = rois.model_id().value();
+  if (rois.has_manual_rois3d()) {
+    std::vector<std::string> ids;
+    for (const pb::RoiId& id : rois.manual_roi_ids()) ids.push_back(std::to_string(id.value()));
+    ctx.Out() << fmt::format("manual 3D ROIs: {} (applied by project-rois)\n", absl::StrJoin(ids, ", "));
+  }
   if (rois.rois().empty()) {
     ctx.Out() << fmt::format("no ROIs on model {} (run project-rois on its scan, or upload them: a3d rois replace --model {} "
                              "--faces roi_faces.csv --rois rois.json)\n",
@@ -248,6 +253,28 @@ absl::Status ModelRoisDelete(const CommandContext& ctx, int64_t model_id, int64_
     ctx.Out() << (roi_id > 0 ? fmt::format("deleted ROI {} of model {}; {} left (the labelled mesh is dropped until "
                                            "project-rois runs again)\n", roi_id, model_id, left.rois_size())
                              : fmt::format("deleted every ROI of model {}\n", model_id));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ModelManualRoisUpload(const CommandContext& ctx, int64_t model_id, const fs::path& rois3d) {
+  A3D_ASSIGN_OR_RETURN(const int64_t study_id, StudyOfModel(ctx, model_id));
+  pb::SetModelManualRoisRequest request;
+  *request.mutable_model_id() = MakeId<pb::ModelId>(model_id);
+  A3D_ASSIGN_OR_RETURN(*request.mutable_rois3d(), Upload(ctx, study_id, rois3d, "application/json"));
+  A3D_ASSIGN_OR_RETURN(const pb::ModelRois rois, Unary(ctx, ctx.server->rois(), &Stub::SetModelManualRois, request));
+  PrintModelRois(ctx, rois);
+  return absl::OkStatus();
+}
+
+absl::Status ModelManualRoisDelete(const CommandContext& ctx, int64_t model_id) {
+  pb::DeleteModelManualRoisRequest request;
+  *request.mutable_model_id() = MakeId<pb::ModelId>(model_id);
+  A3D_ASSIGN_OR_RETURN(const pb::ModelRois rois, Unary(ctx, ctx.server->rois(), &Stub::DeleteModelManualRois, request));
+  if (ctx.json) {
+    PrintJson(ctx, rois);
+  } else {
+    ctx.Out() << fmt::format("deleted the manual 3D ROIs of model {}\n", model_id);
   }
   return absl::OkStatus();
 }

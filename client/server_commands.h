@@ -67,6 +67,9 @@ struct ModelRoisReplaceArgs {
 };
 absl::Status ModelRoisReplace(const CommandContext& ctx, const ModelRoisReplaceArgs& args);
 absl::Status ModelRoisDelete(const CommandContext& ctx, int64_t model_id, int64_t roi_id);
+// The model's manual 3D ROIs (rois3d.json), applied by the next project-rois job.
+absl::Status ModelManualRoisUpload(const CommandContext& ctx, int64_t model_id, const std::filesystem::path& rois3d);
+absl::Status ModelManualRoisDelete(const CommandContext& ctx, int64_t model_id);
 
 absl::Status RoiPolygonsUpload(const CommandContext& ctx, int64_t scan_id, const std::filesystem::path& csv);
 absl::Status RoiPolygonsShow(const CommandContext& ctx, int64_t scan_id);

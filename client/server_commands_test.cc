@@ -681,6 +681,18 @@ TEST_F(ServerCommandsTest, RoisListReplaceAndDeleteOnAModel) {
   EXPECT_EQ(A3d({"rois", "replace", "--model", "4", "--rois", (dir / "rois.json").string()}).exit_code, 2)
       << "--faces is required";
 
+  a3d::testing::WriteTextFile(dir / "rois3d.json", R"({"rois": [{"id": 1, "faces": [3, 4]}]})");
+  Outcome manual = A3d({"rois", "manual-upload", "--model", "4", (dir / "rois3d.json").string()});
+  ASSERT_EQ(manual.exit_code, 0) << manual.err;
+  EXPECT_THAT(manual.out, HasSubstr("manual 3D ROIs: 1 (applied by project-rois)\n"));
+  {
+    std::lock_guard lock(state_->mutex);
+    EXPECT_EQ(state_->model_rois[4].manual_rois3d().sha256(), Sha256Hex(R"({"rois": [{"id": 1, "faces": [3, 4]}]})"));
+  }
+  Outcome manual_gone = A3d({"rois", "manual-delete", "--model", "4"});
+  ASSERT_EQ(manual_gone.exit_code, 0) << manual_gone.err;
+  EXPECT_EQ(manual_gone.out, "deleted the manual 3D ROIs of model 4\n");
+
   Outcome one = A3d({"rois", "delete", "--model", "4", "1"});
   ASSERT_EQ(one.exit_code, 0) << one.err;
   EXPECT_THAT(one.out, HasSubstr("deleted ROI 1 of model 4; 1 left"));
