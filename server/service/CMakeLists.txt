@@ -1,7 +1,7 @@
 # server/service: the one service layer (access control, studies, blobs and uploads, the job
 # queue, capture sessions, results) over server/store.
 add_library(a3d_service STATIC
-  schema.cc service_impl.cc studies.cc blobs.cc jobs.cc job_inputs.cc capture_sessions.cc results.cc rois.cc roi_files.cc)
+  schema.cc service_impl.cc studies.cc blobs.cc jobs.cc job_inputs.cc capture_sessions.cc results.cc rois.cc model_rois.cc roi_files.cc)
 target_include_directories(a3d_service PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(a3d_service
   PUBLIC a3d_proto a3d_server_store
