@@ -396,10 +396,20 @@ class CommandLine {
                                  });
     AddModel(rois_delete);
     AddRoiIdOrAll(rois_delete);
+    CLI::App* manual_upload = Verb(rois, "manual-upload",
+                                   "Store manual 3D ROIs (rois3d.json: faces, boxes, polygons) for the model's next project-rois",
+                                   [this](const CommandContext& ctx) {
+                                     return ModelManualRoisUpload(ctx, model_rois_.model_id, path_);
+                                   });
+    AddModel(manual_upload);
+    AddPositional(manual_upload, "FILE", path_, "rois3d.json (docs/rois.md, \"Manual 3D ROIs\")");
+    CLI::App* manual_delete = Verb(rois, "manual-delete", "Delete the model's manual 3D ROIs",
+                                   [this](const CommandContext& ctx) { return ModelManualRoisDelete(ctx, model_rois_.model_id); });
+    AddModel(manual_delete);
 
     CLI::App* polygons = Noun("roi-polygons", "Upload, show and delete a scan's manual 2D ROI polygons");
     CLI::App* polygons_upload = Verb(polygons, "upload",
-                                     "Upload FILE.csv (detections.csv columns); project-rois uses it with --param source=manual",
+                                     "Upload FILE.csv (detections.csv columns); project-rois uses it with --param polygon_source=manual",
                                      [this](const CommandContext& ctx) { return RoiPolygonsUpload(ctx, scan_id_, path_); });
     AddScan(polygons_upload);
     AddPositional(polygons_upload, "FILE", path_, "CSV: frame_index,timestamp_ns,roi_id,polygon_px[,part,score,inliers]");
