@@ -21,6 +21,8 @@
 #include "core/eval/fixation_metrics.h"
 #include "core/eval/gaze_metrics.h"
 #include "core/eval/mesh_metrics.h"
+#include "core/eval/result_tables.h"
+#include "core/eval/roi_definition_ids.h"
 #include "core/eval/statistics.h"
 #include "core/eval/trajectory_metrics.h"
 #include "core/mesh/ply_io.h"
@@ -630,6 +632,65 @@ TEST(ServiceEndToEnd, BuildModelOnAnUploadedScan) {
   EXPECT_LT(metrics->accuracy_m.median, 0.01);
   EXPECT_GT(metrics->completeness, 0.8);
 
+  // ------------------------------------------------------------------ ROIs (issue 8)
+  // The capture's ROI definitions are uploaded with the CLI; detect-rois (after the ingest)
+  // and project-rois (after the detections, the model and the mesh) run on the worker with
+  // what the server passes them when leased.
+  const auto upload_definitions = testing::RunCommand(
+      absl::StrCat("A3D_SERVER=", cluster.grpc_address(), " A3D_TOKEN=", admin, " ", A3D_BINARY,
+                   " roi-definitions upload --study ", study.id().value(), " ",
+                   (capture / "references" / "roi_definitions.json").string()));
+  ASSERT_EQ(upload_definitions.exit_code, 0) << upload_definitions.out << upload_definitions.err;
+  auto submit_for_scan = [&](const std::string& type, std::vector<int64_t> after) {
+    pb::SubmitJobRequest request;
+    request.set_type(type);
+    request.mutable_subject()->mutable_scan_id()->set_value(scan_id);
+    for (int64_t id : after) request.add_depends_on()->set_value(id);
+    pb::Job job;
+    EXPECT_TRUE(Call(admin, [&](auto* c) { return jobs->SubmitJob(c, request, &job); }).ok());
+    return job;
+  };
+  const pb::Job detect_job = submit_for_scan("detect-rois", {ingest_job});
+  const pb::Job project_job =
+      submit_for_scan("project-rois", {detect_job.id().value(), model_job.id().value(), mesh_job.id().value()});
+  const pb::Job projected = WatchUntilFinal(*jobs, admin, project_job.id().value());
+  ASSERT_EQ(projected.state(), pb::JOB_STATE_SUCCEEDED)
+      << projected.last_error() << "\n" << testing::ReadTextFile(cluster.root() / "logs" / "worker.err");
+  pb::GetJobRequest get_detect;
+  *get_detect.mutable_id() = detect_job.id();
+  pb::Job detected;
+  ASSERT_TRUE(Call(admin, [&](auto* c) { return jobs->GetJob(c, get_detect, &detected); }).ok());
+  const auto& detection = detected.result_summary().fields();
+  printf("detect-rois: %.0f detections in %.0f frames\n", detection.at("detections").number_value(),
+         detection.at("frames").number_value());
+  EXPECT_GT(detection.at("detections").number_value(), 0);
+  EXPECT_EQ(projected.inputs().at("polygons").sha256(), detected.outputs().at("detections").sha256());
+  EXPECT_EQ(projected.inputs().at("mesh").sha256(), fused.outputs().at("mesh").sha256());
+  for (const char* output : {"roi_faces", "rois", "mesh_rois", "summary"}) {
+    EXPECT_TRUE(projected.outputs().count(output)) << output;
+  }
+  // The labelled faces are on the true ROI of the same definition, mostly.
+  const fs::path roi_dir = cluster.root() / "rois";
+  ASSERT_TRUE(rpc::DownloadBlobToFile(*blobs, projected.outputs().at("roi_faces"), roi_dir / "roi_faces.csv", transfer).ok());
+  absl::StatusOr<std::vector<FaceRoiLabel>> labels = ReadFaceRoiCsv(roi_dir / "roi_faces.csv", mesh->faces.size());
+  ASSERT_TRUE(labels.ok()) << labels.status();
+  ASSERT_FALSE(labels->empty());
+  absl::StatusOr<RoiIdMap> definition_ids = DefinitionIdsOfTrueRois(capture);
+  ASSERT_TRUE(definition_ids.ok()) << definition_ids.status();
+  const TriangleMesh aligned = TransformMesh(*mesh, errors->truth_from_estimate);
+  int64_t on_their_roi = 0;
+  for (const FaceRoiLabel& label : *labels) {
+    const Eigen::Vector3i& face = aligned.faces[label.face_id];
+    const Eigen::Vector3f centroid =
+        (aligned.vertices[face[0]] + aligned.vertices[face[1]] + aligned.vertices[face[2]]) / 3.0f;
+    const ClosestPoint nearest = (*truth_scene)->Closest(centroid, 0.05f);
+    if (nearest.found() && DefinitionIdOf(*definition_ids, truth_mesh->face_roi[nearest.face_id]) == label.roi_id)
+      ++on_their_roi;
+  }
+  printf("project-rois: %zu faces labelled, %.3f on the true ROI of their definition\n", labels->size(),
+         static_cast<double>(on_their_roi) / labels->size());
+  EXPECT_GT(on_their_roi, 0.8 * labels->size());
+
   // ------------------------------------------------------------------ 3D gaze of a recording
   // A recording of the same aisle is uploaded; localize-recording (after its ingest and the
   // model) and map-gaze (after the localization and the mesh) are submitted at once: the
@@ -652,7 +713,7 @@ TEST(ServiceEndToEnd, BuildModelOnAnUploadedScan) {
     return job;
   };
   const pb::Job localize_job = submit_for_recording("localize-recording", {recording_ingest, model_job.id().value()});
-  const pb::Job map_job = submit_for_recording("map-gaze", {localize_job.id().value(), mesh_job.id().value()});
+  const pb::Job map_job = submit_for_recording("map-gaze", {localize_job.id().value(), project_job.id().value()});
   EXPECT_EQ(localize_job.inputs().at("model").sha256(), model.files().at("model").sha256());
   EXPECT_FALSE(map_job.inputs().count("trajectory")) << "not localized yet: resolved at lease time";
   const pb::Job mapped = WatchUntilFinal(*jobs, admin, map_job.id().value());
@@ -667,7 +728,8 @@ TEST(ServiceEndToEnd, BuildModelOnAnUploadedScan) {
          localization.at("localization_rate").number_value(), localization.at("frames_per_second").number_value());
   EXPECT_GT(localization.at("localization_rate").number_value(), 0.9);
   EXPECT_EQ(mapped.inputs().at("trajectory").sha256(), localized.outputs().at("trajectory").sha256());
-  EXPECT_EQ(mapped.inputs().at("mesh").sha256(), fused.outputs().at("mesh").sha256());
+  // The ROI-labelled mesh of the model the recording was localized in (project-rois').
+  EXPECT_EQ(mapped.inputs().at("mesh").sha256(), projected.outputs().at("mesh_rois").sha256());
   for (const char* output : {"gaze_hits", "fixations", "saliency", "saliency_values", "summary"}) {
     EXPECT_TRUE(mapped.outputs().count(output)) << output;
   }

@@ -115,7 +115,10 @@ absl::StatusOr<StageResult> RunDetectRois(const StageContext& context) {
     return absl::InvalidArgumentError(absl::StrCat("detect-rois works on a scan, not a ", context.subject_kind));
   const auto start = Clock::now();
   context.progress.Report(0.0, "reading the scan and the ROI definitions");
-  const std::optional<StageInput> definitions_input = FindStageInput(context, "definitions", parameters.definitions);
+  std::optional<StageInput> definitions_input = FindStageInput(context, "definitions", parameters.definitions);
+  // The server passes the study's definitions as a folder (the JSON with its images).
+  if (definitions_input && std::filesystem::is_directory(definitions_input->path))
+    definitions_input->path /= "roi_definitions.json";
   if (!definitions_input)
     return absl::FailedPreconditionError(
         "detect-rois needs the ROI definitions: upload them to the study (the server then passes them) or give "

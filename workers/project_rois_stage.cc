@@ -79,6 +79,9 @@ absl::Status ReadOptionalInputs(const StageContext& context, const ProjectRoisPa
   in->polygons_input = FindStageInput(context, "polygons", parameters.polygons);
   in->rois3d_input = FindStageInput(context, "rois3d", parameters.rois3d);
   in->definitions_input = FindStageInput(context, "definitions", parameters.definitions);
+  // The server passes the study's definitions as a folder (the JSON with its images).
+  if (in->definitions_input && std::filesystem::is_directory(in->definitions_input->path))
+    in->definitions_input->path /= "roi_definitions.json";
   if (!in->polygons_input && !in->rois3d_input) {
     return absl::FailedPreconditionError(
         "project-rois needs ROI polygons or manual 3D ROIs: run detect-rois first (the server then passes its "
@@ -276,7 +279,7 @@ absl::StatusOr<ProjectRoisParameters> ProjectRoisParametersFrom(const json& p) {
   A3D_RETURN_IF_ERROR(CheckParameterKeys(
       p, {"mesh", "trajectory", "polygons", "rois3d", "definitions", "source", "max_pose_gap_ms", "min_in_votes",
           "vote_threshold", "margin_fraction", "occlusion_tolerance_m", "max_view_angle_deg", "max_distance_m",
-          "min_component_faces", "min_component_area_m2", "threads"}));
+          "min_component_faces", "min_component_area_m2", "threads", "polygon_source", "scan_id"}));
   ProjectRoisParameters out;
   for (auto [key, field] : {std::pair{"mesh", &out.mesh}, std::pair{"trajectory", &out.trajectory},
                             std::pair{"polygons", &out.polygons}, std::pair{"rois3d", &out.rois3d},
