@@ -442,6 +442,8 @@ void RoiDetector::Impl::FindInstances(int reference, std::vector<Match> matches,
   }
 }
 
+// The frame seen through the detection: appearance px -> scaled reference px -> original
+// reference px -> frame px, sampled at the appearance size; mask 255 where it fell in the frame.
 void RoiDetector::Impl::WarpIntoReference(const RoiDetection& detection, const cv::Mat& frame_rgb, cv::Mat* warped,
                                           cv::Mat* mask) const {
   const PreparedReference& prepared = this->prepared[detection.reference_index];
@@ -510,21 +512,9 @@ int RoiDetector::Impl::Contest(const RoiDetection& a, const RoiDetection& b, con
 }
 
 double RoiDetector::Impl::Score(const RoiDetection& detection, const cv::Mat& frame_rgb) const {
-  const PreparedReference& prepared = this->prepared[detection.reference_index];
-  // appearance px -> original reference px -> frame px.
-  const double s = prepared.appearance_scale;
-  Eigen::Matrix3d appearance_from_scaled;
-  appearance_from_scaled << s, 0, 0.5 * s - 0.5, 0, s, 0.5 * s - 0.5, 0, 0, 1;
-  const Eigen::Matrix3d frame_from_appearance =
-      detection.frame_from_reference * prepared.scaled_from_original.inverse() * appearance_from_scaled.inverse();
-  const cv::Size size(prepared.appearance_rgb.cols, prepared.appearance_rgb.rows);
   cv::Mat warped, mask;
-  cv::warpPerspective(frame_rgb, warped, ToCv(frame_from_appearance), size, cv::INTER_AREA | cv::WARP_INVERSE_MAP,
-                      cv::BORDER_CONSTANT);
-  cv::Mat ones(frame_rgb.rows, frame_rgb.cols, CV_8U, cv::Scalar(255));
-  cv::warpPerspective(ones, mask, ToCv(frame_from_appearance), size, cv::INTER_NEAREST | cv::WARP_INVERSE_MAP,
-                      cv::BORDER_CONSTANT, cv::Scalar(0));
-  return AppearanceScore(prepared.appearance_rgb, warped, mask);
+  WarpIntoReference(detection, frame_rgb, &warped, &mask);
+  return AppearanceScore(prepared[detection.reference_index].appearance_rgb, warped, mask);
 }
 
 absl::StatusOr<FrameDetections> RoiDetector::Detect(const features::RgbImage& frame, int64_t frame_index,
