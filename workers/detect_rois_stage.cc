@@ -86,7 +86,7 @@ struct Tables {
 absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const json& p) {
   A3D_RETURN_IF_ERROR(CheckParameterKeys(
       p, {"definitions", "frame_stride", "ratio", "min_inliers", "ransac_threshold_px", "max_instances_per_reference",
-          "min_area_px", "lookalike_iou", "temporal_window_s", "temporal_max_corner_error", "require_temporal_support",
+          "min_area_px", "lookalike_iou", "temporal_window_s", "temporal_support_window_s", "temporal_max_corner_error", "require_temporal_support",
           "frame_max_features", "scan_id"}));
   DetectRoisParameters out;
   roi::RoiDetectorOptions& o = out.detector;
@@ -100,6 +100,8 @@ absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const json& p) {
   A3D_ASSIGN_OR_RETURN(o.min_area_px, DoubleParameterIn(p, "min_area_px", o.min_area_px, 0, 1e8));
   A3D_ASSIGN_OR_RETURN(o.lookalike_iou, DoubleParameterIn(p, "lookalike_iou", o.lookalike_iou, 0.01, 0.99));
   A3D_ASSIGN_OR_RETURN(o.temporal_window_s, DoubleParameterIn(p, "temporal_window_s", o.temporal_window_s, 0, 60));
+  A3D_ASSIGN_OR_RETURN(o.temporal_support_window_s,
+                       DoubleParameterIn(p, "temporal_support_window_s", o.temporal_support_window_s, 0, 60));
   A3D_ASSIGN_OR_RETURN(o.temporal_max_corner_error,
                        DoubleParameterIn(p, "temporal_max_corner_error", o.temporal_max_corner_error, 0.001, 10));
   A3D_ASSIGN_OR_RETURN(o.require_temporal_support,

@@ -206,6 +206,8 @@ absl::Status RoiDetectorOptions::Validate() const {
     return absl::InvalidArgumentError("lookalike_min_margin must be in [0, 1)");
   if (appearance_size_px < 16) return absl::InvalidArgumentError("appearance_size_px must be at least 16");
   if (!(temporal_window_s >= 0) || !std::isfinite(temporal_window_s)) return absl::InvalidArgumentError("temporal_window_s must be non-negative");
+  if (!(temporal_support_window_s >= 0 && temporal_support_window_s <= temporal_window_s))
+    return absl::InvalidArgumentError("temporal_support_window_s must be in [0, temporal_window_s]");
   if (!positive(temporal_max_corner_error)) return absl::InvalidArgumentError("temporal_max_corner_error must be positive");
   return absl::OkStatus();
 }
@@ -648,6 +650,7 @@ Evidence Compare(const FrameDetections& fi, const RoiDetection& a, const FrameDe
 void FilterTemporally(const RoiDetectorOptions& options, std::vector<FrameDetections>* frames, size_t begin,
                       size_t end) {
   const int64_t window_ns = static_cast<int64_t>(std::llround(options.temporal_window_s * 1e9));
+  const int64_t support_window_ns = static_cast<int64_t>(std::llround(options.temporal_support_window_s * 1e9));
   end = std::min(end, frames->size());
   // A detection the temporal filter dropped still counts as a neighbour's candidate, so the
   // decisions do not depend on the order in which frames are decided.
@@ -663,11 +666,12 @@ void FilterTemporally(const RoiDetectorOptions& options, std::vector<FrameDetect
       decided[i][d] = a.rejection;
       if (!candidate(a)) continue;
       decided[i][d] = RejectionReason::kNone;
-      bool neighbour_frames = false, confirmed = false, contradicted = false;
+      bool close_frames = false, confirmed = false, contradicted = false;
       for (size_t j = 0; j < frames->size() && !confirmed; ++j) {
         const FrameDetections& fj = (*frames)[j];
-        if (j == i || std::abs(fj.timestamp_ns - fi.timestamp_ns) > window_ns) continue;
-        neighbour_frames = true;
+        const int64_t apart_ns = std::abs(fj.timestamp_ns - fi.timestamp_ns);
+        if (j == i || apart_ns > window_ns) continue;
+        close_frames = close_frames || apart_ns <= support_window_ns;
         for (const RoiDetection& b : fj.detections) {
           if (!candidate(b) || b.roi_id != a.roi_id || b.part != a.part) continue;
           const Evidence evidence = Compare(fi, a, fj, b, options);
@@ -679,7 +683,7 @@ void FilterTemporally(const RoiDetectorOptions& options, std::vector<FrameDetect
           if (evidence == Evidence::kContradicts) contradicted = true;
         }
       }
-      if (!confirmed && (contradicted || (options.require_temporal_support && neighbour_frames)))
+      if (!confirmed && (contradicted || (options.require_temporal_support && close_frames)))
         decided[i][d] = RejectionReason::kTemporal;
     }
   }

@@ -80,9 +80,13 @@ struct RoiDetectorOptions {
   // temporal_window_s must be where the frame-to-frame motion of that image region puts it,
   // corners within temporal_max_corner_error (a share of the polygon's diagonal). Detections
   // contradicted by every neighbour that can be checked are dropped; with
-  // require_temporal_support, so is a detection that no neighbour confirms when neighbour
-  // frames exist.
+  // require_temporal_support, so is a detection that no neighbour confirms when a frame lies
+  // within temporal_support_window_s of it. Only such close frames can be expected to show
+  // the package again from nearly the same view: with HD frames 1 s apart (`paper`) the rule
+  // would drop a third of the true detections and, project-rois needing two views anyway,
+  // no wrong face (docs/benchmarks.md, issue 8).
   double temporal_window_s = 1.5;
+  double temporal_support_window_s = 0.5;
   double temporal_max_corner_error = 0.15;
   bool require_temporal_support = true;
   // A reference with too few SIFT features to be found (a plain colour, a soft gradient) is

@@ -239,6 +239,14 @@ TEST(RoiTemporalFilterTest, AnUnconfirmedDetectionStaysOnlyWithoutNeighbourFrame
   std::vector<FrameDetections> relaxed = frames;
   FilterTemporally(lenient, &relaxed);
   EXPECT_EQ(relaxed[1].detections[0].rejection, RejectionReason::kNone);
+  // With the other frames 1 s away (inside the 1.5 s window, outside the 0.5 s support
+  // window), no confirmation is expected: kept.
+  std::vector<FrameDetections> sparse = frames;
+  sparse[0].timestamp_ns = -1'000'000'000;
+  sparse[1].timestamp_ns = 0;
+  sparse[2].timestamp_ns = 1'000'000'000;
+  FilterTemporally(detector->options(), &sparse);
+  EXPECT_EQ(sparse[1].detections[0].rejection, RejectionReason::kNone);
   // Alone in its window (the other frames are 5 s away), it is kept even when strict.
   frames[0].timestamp_ns = -5'000'000'000;
   frames[2].timestamp_ns = 5'000'000'000;
