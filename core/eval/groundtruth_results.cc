@@ -91,6 +91,7 @@ absl::Status WriteGroundTruthResults(const fs::path& data_dir, const fs::path& r
   } else {
     A3D_ASSIGN_OR_RETURN(std::vector<RoiPolygon> polygons, ReadRoiPolygonsCsv(truth.roi2d_csv));
     MapRoiIds(definition_ids, &polygons);
+    A3D_RETURN_IF_ERROR(CreateParent(results.roi2d_detections));
     A3D_RETURN_IF_ERROR(WriteRoiPolygonsCsv(polygons, results.roi2d_detections));
   }
   A3D_RETURN_IF_ERROR(WriteTrueFaceRois(truth.scene_ply, definition_ids, results));
