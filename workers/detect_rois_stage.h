@@ -13,8 +13,9 @@
 // passes the study's) or parameter `definitions` (roi_definitions.json, docs/rois.md).
 // Parameters (all optional besides the definitions): definitions, frame_stride (1),
 // ratio (0.8), min_inliers (12), ransac_threshold_px (5), max_instances_per_reference (6),
-// min_area_px (900), lookalike_iou (0.3), temporal_window_s (1.5),
-// temporal_max_corner_error (0.15), require_temporal_support (true), frame_max_features (6000).
+// min_area_px (900), lookalike_iou (0.3), temporal_window_s (1.5), temporal_support_window_s
+// (0.5), temporal_max_corner_error (0.15), require_temporal_support (true), frame_max_features
+// (6000).
 
 #include "absl/status/statusor.h"
 #include "core/roi/roi_detection.h"
