@@ -43,21 +43,15 @@ int main(int argc, char** argv) {
 
   auto definitions = a3d::roi::ReadRoiDefinitionsJson(definitions_path);
   if (!definitions.ok()) return std::cerr << definitions.status() << "\n", 1;
-  std::vector<a3d::roi::RoiReference> references;
-  for (const auto& d : *definitions) {
-    for (const auto& part : d.parts) {
-      auto image = a3d::features::ReadRgbImage(part.image);
-      if (!image.ok()) return std::cerr << image.status() << "\n", 1;
-      references.push_back({d.id, part.part, d.name, *std::move(image)});
-    }
-  }
+  auto references = a3d::roi::LoadRoiReferences(*definitions);
+  if (!references.ok()) return std::cerr << references.status() << "\n", 1;
   auto scan = a3d::ReadScan(scan_dir);
   if (!scan.ok()) return std::cerr << scan.status() << "\n", 1;
   const std::vector<a3d::TimedFile>& video = scan->hd && !scan->hd->images.empty() ? scan->hd->images : scan->rgb;
   a3d::roi::RoiDetectorOptions options;
   if (no_tilts) options.simulated_tilts = {1.0};
   const auto build_start = Clock::now();
-  auto detector = a3d::roi::RoiDetector::Create(std::move(references), options);
+  auto detector = a3d::roi::RoiDetector::Create(*std::move(references), options);
   if (!detector.ok()) return std::cerr << detector.status() << "\n", 1;
   const double build_s = SecondsSince(build_start);
 

@@ -17,9 +17,6 @@ using json = nlohmann::json;
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
-double SecondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
 struct VideoFrames {
   std::string source;  // "hd_rgb" or "rgb"
@@ -29,20 +26,6 @@ struct VideoFrames {
 VideoFrames FramesOf(const RgbdScan& scan) {
   if (scan.hd && !scan.hd->images.empty()) return {"hd_rgb", scan.hd->images};
   return {"rgb", scan.rgb};
-}
-
-absl::StatusOr<std::vector<roi::RoiReference>> LoadReferences(const std::vector<roi::RoiDefinition>& definitions) {
-  std::vector<roi::RoiReference> out;
-  for (const roi::RoiDefinition& d : definitions) {
-    for (const roi::RoiDefinitionPart& part : d.parts) {
-      absl::StatusOr<features::RgbImage> image = features::ReadRgbImage(part.image);
-      if (!image.ok())
-        return absl::InvalidArgumentError(
-            absl::StrCat("ROI ", d.id, " '", d.name, "' part ", part.part, ": ", image.status().message()));
-      out.push_back({d.id, part.part, d.name, *std::move(image)});
-    }
-  }
-  return out;
 }
 
 std::string PolygonText(const std::vector<Eigen::Vector2d>& polygon) {
@@ -115,7 +98,7 @@ absl::StatusOr<StageResult> RunDetectRois(const StageContext& context) {
   A3D_ASSIGN_OR_RETURN(const DetectRoisParameters parameters, DetectRoisParametersFrom(context.parameters));
   if (!context.subject_kind.empty() && context.subject_kind != "scan")
     return absl::InvalidArgumentError(absl::StrCat("detect-rois works on a scan, not a ", context.subject_kind));
-  const auto start = Clock::now();
+  const auto start = StageClock::now();
   context.progress.Report(0.0, "reading the scan and the ROI definitions");
   std::optional<StageInput> definitions_input = FindStageInput(context, "definitions", parameters.definitions);
   // The server passes the study's definitions as a folder (the JSON with its images).
@@ -127,7 +110,7 @@ absl::StatusOr<StageResult> RunDetectRois(const StageContext& context) {
         "--param definitions=roi_definitions.json (docs/rois.md)");
   A3D_ASSIGN_OR_RETURN(const std::vector<roi::RoiDefinition> definitions,
                        roi::ReadRoiDefinitionsJson(definitions_input->path));
-  A3D_ASSIGN_OR_RETURN(std::vector<roi::RoiReference> references, LoadReferences(definitions));
+  A3D_ASSIGN_OR_RETURN(std::vector<roi::RoiReference> references, roi::LoadRoiReferences(definitions));
   A3D_ASSIGN_OR_RETURN(const RgbdScan scan, ReadScan(context.input_dir));
   const VideoFrames video = FramesOf(scan);
   if (video.frames.empty()) return absl::InvalidArgumentError(absl::StrCat(context.input_dir.string(), ": the scan has no frames"));
@@ -137,7 +120,7 @@ absl::StatusOr<StageResult> RunDetectRois(const StageContext& context) {
 
   // Frames are detected in order and decided by the temporal filter as soon as every frame
   // within its window has been seen; older frames (and their features) are then let go.
-  const auto detect_start = Clock::now();
+  const auto detect_start = StageClock::now();
   const int64_t window_ns = static_cast<int64_t>(std::llround(parameters.detector.temporal_window_s * 1e9));
   std::vector<roi::FrameDetections> buffer;
   size_t decided = 0;  // buffer[0, decided) are decided

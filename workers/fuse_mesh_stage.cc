@@ -20,7 +20,6 @@ using json = nlohmann::json;
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
 
 constexpr int64_t kMaxPoseDifferenceNs = 10'000'000;  // a frame takes a pose within 10 ms (TUM)
 
@@ -93,7 +92,7 @@ absl::StatusOr<StageResult> RunFuseMesh(const StageContext& context) {
   if (!context.subject_kind.empty() && context.subject_kind != "scan") {
     return absl::InvalidArgumentError(absl::StrCat("fuse-mesh works on a scan, not a ", context.subject_kind));
   }
-  const auto start = Clock::now();
+  const auto start = StageClock::now();
   context.progress.Report(0.0, "reading the scan");
   A3D_ASSIGN_OR_RETURN(const RgbdScan scan, ReadScan(context.input_dir));
   A3D_ASSIGN_OR_RETURN(const PoseSource poses, FindPoses(context, parameters, scan));
@@ -117,20 +116,20 @@ absl::StatusOr<StageResult> RunFuseMesh(const StageContext& context) {
     A3D_RETURN_IF_ERROR(context.progress.CheckCancelled("fuse-mesh"));
     context.progress.Report(0.9 * static_cast<double>(n) / frames.size(),
                             absl::StrFormat("integrating frame %d of %d", n + 1, frames.size()));
-    const auto read_start = Clock::now();
+    const auto read_start = StageClock::now();
     A3D_ASSIGN_OR_RETURN(const features::DepthImage depth,
                          features::ReadDepthImage(scan.root / frame.depth_path, scan.depth_scale));
     A3D_ASSIGN_OR_RETURN(const fusion::RgbImage rgb, fusion::ReadRgbImage(scan.root / frame.rgb_path));
-    const auto integrate_start = Clock::now();
+    const auto integrate_start = StageClock::now();
     read_s += std::chrono::duration<double>(integrate_start - read_start).count();
     absl::Status integrated = volume->Integrate(depth, &rgb, scan.camera, *frame_poses[frames[n]]);
     if (!integrated.ok()) return Annotate(integrated, absl::StrCat("integrating ", frame.depth_path));
-    integrate_s += std::chrono::duration<double>(Clock::now() - integrate_start).count();
+    integrate_s += SecondsSince(integrate_start);
   }
   context.progress.Report(0.9, "extracting the mesh");
-  const auto extract_start = Clock::now();
+  const auto extract_start = StageClock::now();
   A3D_ASSIGN_OR_RETURN(const TriangleMesh mesh, volume->ExtractMesh(parameters.extraction));
-  const double extract_s = std::chrono::duration<double>(Clock::now() - extract_start).count();
+  const double extract_s = SecondsSince(extract_start);
   if (mesh.faces.empty()) {
     return absl::FailedPreconditionError(absl::StrCat("the fused volume holds no surface (", frames.size(),
                                                       " frames integrated): check depth scale and poses"));
@@ -158,7 +157,7 @@ absl::StatusOr<StageResult> RunFuseMesh(const StageContext& context) {
                   {{"read", read_s},
                    {"integrate", integrate_s},
                    {"extract", extract_s},
-                   {"total", std::chrono::duration<double>(Clock::now() - start).count()}}},
+                   {"total", SecondsSince(start)}}},
                  {"integrate_ms_per_frame", 1000 * integrate_s / frames.size()}};
   A3D_RETURN_IF_ERROR(WriteFileAtomically(context.output_dir / "report.json", report.dump(2) + "\n"));
   StageResult result;

@@ -22,11 +22,8 @@ using json = nlohmann::json;
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
 using localization::FrameLocalization;
 using localization::FrameStatus;
-
-double SecondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
 constexpr int kProgressEveryFrames = 24;
 constexpr double kLowRate = 0.5;
@@ -143,7 +140,7 @@ absl::StatusOr<Localized> LocalizeFrames(const StageContext& context, const Reco
       context.progress.Report(0.05 + 0.9 * static_cast<double>(i) / count,
                               absl::StrFormat("frame %d of %d", i + 1, count));
     }
-    const auto decode_start = Clock::now();
+    const auto decode_start = StageClock::now();
     A3D_ASSIGN_OR_RETURN(std::optional<features::GrayImage> image, reader.Next());
     out.decode_s += SecondsSince(decode_start);
     if (!image) {
@@ -156,7 +153,7 @@ absl::StatusOr<Localized> LocalizeFrames(const StageContext& context, const Reco
                                               ": the scene video decodes to ", i, " frames but the recording has ",
                                               timestamps.size(), " frame timestamps"));
     }
-    const auto localize_start = Clock::now();
+    const auto localize_start = StageClock::now();
     A3D_RETURN_IF_ERROR(localizer.Add(*image, timestamps[i]));
     out.localize_s += SecondsSince(localize_start);
   }
@@ -262,7 +259,7 @@ absl::StatusOr<StageResult> RunLocalizeRecording(const StageContext& context) {
     return absl::InvalidArgumentError(
         absl::StrCat("localize-recording works on a recording, not a ", context.subject_kind));
   }
-  const auto start = Clock::now();
+  const auto start = StageClock::now();
   context.progress.Report(0.0, "reading the recording and the model");
   A3D_ASSIGN_OR_RETURN(const Recording recording, ReadRecordingToLocalize(context, parameters.format));
   std::optional<StageInput> model_input = FindStageInput(context, "model", parameters.model);

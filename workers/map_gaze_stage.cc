@@ -19,9 +19,6 @@ using json = nlohmann::json;
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
-double SecondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
 // Gaze is mapped in chunks so a long recording reports progress and can be cancelled.
 constexpr size_t kSamplesPerChunk = 5000;
@@ -225,18 +222,18 @@ absl::StatusOr<StageResult> RunMapGaze(const StageContext& context) {
   if (!context.subject_kind.empty() && context.subject_kind != "recording") {
     return absl::InvalidArgumentError(absl::StrCat("map-gaze works on a recording, not a ", context.subject_kind));
   }
-  const auto start = Clock::now();
+  const auto start = StageClock::now();
   context.progress.Report(0.0, "reading the recording, mesh and trajectory");
   A3D_ASSIGN_OR_RETURN(const Inputs in, ReadInputs(context, parameters));
   const double read_s = SecondsSince(start);
 
-  const auto map_start = Clock::now();
+  const auto map_start = StageClock::now();
   A3D_ASSIGN_OR_RETURN(const std::vector<gaze::GazeHit> hits, MapInChunks(context, in, parameters.mapping));
   const double map_s = SecondsSince(map_start);
 
   A3D_RETURN_IF_ERROR(context.progress.CheckCancelled("map-gaze"));
   context.progress.Report(0.7, "detecting fixations");
-  const auto fixation_start = Clock::now();
+  const auto fixation_start = StageClock::now();
   const std::vector<gaze::DirectionSample> directions = Directions(hits);
   const std::vector<gaze::Fixation> fixations = parameters.fixation_filter == "ivt"
                                                     ? gaze::DetectFixationsIvt(directions, parameters.ivt)
@@ -253,7 +250,7 @@ absl::StatusOr<StageResult> RunMapGaze(const StageContext& context) {
 
   A3D_RETURN_IF_ERROR(context.progress.CheckCancelled("map-gaze"));
   context.progress.Report(0.8, "accumulating the saliency map");
-  const auto saliency_start = Clock::now();
+  const auto saliency_start = StageClock::now();
   A3D_ASSIGN_OR_RETURN(const std::vector<double> saliency,
                        gaze::AccumulateSaliency(in.mesh, saliency_points, parameters.saliency));
   TriangleMesh heat_map = in.mesh;

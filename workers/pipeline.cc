@@ -159,7 +159,7 @@ TaskOutcome RunTask(const PipelineTask& task, const Progress& progress) {
     outcome.result.headline = task.skip_reason;
     return outcome;
   }
-  const auto start = std::chrono::steady_clock::now();
+  const auto start = StageClock::now();
   outcome.status = PrepareOutput(task.output_dir);
   if (outcome.status.ok()) {
     StageContext context{task.input_dir, task.output_dir, task.parameters, task.subject_kind, progress, {}};
@@ -172,7 +172,7 @@ TaskOutcome RunTask(const PipelineTask& task, const Progress& progress) {
     std::error_code error;
     fs::remove_all(task.output_dir, error);
   }
-  outcome.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  outcome.seconds = SecondsSince(start);
   return outcome;
 }
 

@@ -23,9 +23,6 @@ using json = nlohmann::json;
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
-double SecondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
 // A polygon row's timestamp_ns may differ from its frame's in the list by the rounding of
 // the lists' decimal seconds, not more.
@@ -315,18 +312,18 @@ absl::StatusOr<StageResult> RunProjectRois(const StageContext& context) {
   if (!context.subject_kind.empty() && context.subject_kind != "scan") {
     return absl::InvalidArgumentError(absl::StrCat("project-rois works on a scan, not a ", context.subject_kind));
   }
-  const auto start = Clock::now();
+  const auto start = StageClock::now();
   context.progress.Report(0.0, "reading the mesh, polygons, trajectory and scan");
   A3D_ASSIGN_OR_RETURN(const Inputs in, ReadInputs(context, parameters));
   A3D_ASSIGN_OR_RETURN(const Views views, BuildViews(in, parameters.max_pose_gap_ns));
   const double read_s = SecondsSince(start);
 
-  const auto vote_start = Clock::now();
+  const auto vote_start = StageClock::now();
   A3D_ASSIGN_OR_RETURN(const roi::RoiProjectionResult result, Project(context, in, views, parameters.projection));
   const double vote_s = SecondsSince(vote_start);
 
   context.progress.Report(0.9, "writing the results");
-  const auto write_start = Clock::now();
+  const auto write_start = StageClock::now();
   A3D_RETURN_IF_ERROR(WriteLabels(in.mesh, result.face_roi, context.output_dir));
   A3D_RETURN_IF_ERROR(
       WriteFileAtomically(context.output_dir / "rois.json", RoisJson(result.rois, in.names).dump(2) + "\n"));

@@ -8,6 +8,7 @@
 // Unimplemented) fails the job at once with the status message as the reason; anything
 // else (Internal, ResourceExhausted, Unavailable, ...) is retried on another attempt.
 
+#include <chrono>
 #include <filesystem>
 #include <functional>
 #include <map>
@@ -87,6 +88,12 @@ std::optional<StageInput> FindStageInput(const StageContext& context, const std:
                                          const std::string& path_parameter);
 // InvalidArgument naming the first key not in `known` (catches typos in --param).
 absl::Status CheckParameterKeys(const nlohmann::json& parameters, const std::vector<std::string>& known);
+
+// Stage timings (the `timings_s` of the reports).
+using StageClock = std::chrono::steady_clock;
+inline double SecondsSince(StageClock::time_point start) {
+  return std::chrono::duration<double>(StageClock::now() - start).count();
+}
 
 // "k=v" (from the command line) into parameters[k] = "v".
 absl::Status AddParameter(const std::string& key_equals_value, nlohmann::json* parameters);

@@ -7,7 +7,7 @@ a3d_module(NAME roi_definitions
 
 a3d_module(NAME roi_detection
   SOURCES roi_detection.cc
-  PUBLIC_DEPS a3d_features a3d_util Eigen3::Eigen
+  PUBLIC_DEPS a3d_features a3d_roi_definitions a3d_util Eigen3::Eigen
   PRIVATE_DEPS opencv_core opencv_imgproc opencv_features2d opencv_flann opencv_calib3d)
 
 a3d_test(NAME roi_detection_test

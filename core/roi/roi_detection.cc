@@ -212,6 +212,20 @@ absl::Status RoiDetectorOptions::Validate() const {
   return absl::OkStatus();
 }
 
+absl::StatusOr<std::vector<RoiReference>> LoadRoiReferences(const std::vector<RoiDefinition>& definitions) {
+  std::vector<RoiReference> out;
+  for (const RoiDefinition& d : definitions) {
+    for (const RoiDefinitionPart& part : d.parts) {
+      absl::StatusOr<features::RgbImage> image = features::ReadRgbImage(part.image);
+      if (!image.ok())
+        return absl::InvalidArgumentError(
+            absl::StrCat("ROI ", d.id, " '", d.name, "' part ", part.part, ": ", image.status().message()));
+      out.push_back({d.id, part.part, d.name, *std::move(image)});
+    }
+  }
+  return out;
+}
+
 const char* RejectionReasonName(RejectionReason reason) {
   switch (reason) {
     case RejectionReason::kNone: return "";

@@ -24,6 +24,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "core/features/features.h"
+#include "core/roi/roi_definitions.h"
 
 namespace a3d::roi {
 
@@ -34,6 +35,10 @@ struct RoiReference {
   std::string name;  // for messages
   features::RgbImage image;
 };
+
+// Every part of every definition with its image read; InvalidArgument naming the ROI, its
+// name and part when an image cannot be read.
+absl::StatusOr<std::vector<RoiReference>> LoadRoiReferences(const std::vector<RoiDefinition>& definitions);
 
 struct RoiDetectorOptions {
   // SIFT. References are scaled so their longer side is reference_size_px (texture detail the

@@ -10,6 +10,7 @@
 #include "gtest/gtest.h"
 #include "proto/rpc/blob_transfer.h"
 #include "server/service/service.h"
+#include "server/service/service_testing.h"
 #include "tests/support/test_support.h"
 
 namespace a3d::server {
@@ -17,78 +18,8 @@ namespace {
 
 using ::testing::HasSubstr;
 
-class JobInputsTest : public ::testing::Test {
+class JobInputsTest : public StudyServiceTest {
  protected:
-  void SetUp() override {
-    ServiceOptions options;
-    options.data_dir = dir_.path() / "data";
-    options.now_unix_ns = [this] { return now_ns_ += 1000; };
-    std::string bootstrap;
-    auto opened = Service::Open(options, &bootstrap);
-    ASSERT_TRUE(opened.ok()) << opened.status();
-    service_ = std::move(*opened);
-    auto admin = service_->Authenticate(bootstrap);
-    ASSERT_TRUE(admin.ok()) << admin.status();
-    admin_ = *admin;
-    pb::CreateStudyRequest study;
-    study.set_name("shop");
-    auto created = service_->CreateStudy(admin_, study);
-    ASSERT_TRUE(created.ok()) << created.status();
-    study_ = created->id().value();
-  }
-
-  pb::BlobRef Blob(const std::string& bytes, const std::string& media_type = "text/plain") {
-    pb::CreateUploadRequest create;
-    create.mutable_study_id()->set_value(study_);
-    create.set_size_bytes(static_cast<int64_t>(bytes.size()));
-    create.set_sha256(Sha256Hex(bytes));
-    create.set_media_type(media_type);
-    auto upload = service_->CreateUpload(admin_, create);
-    EXPECT_TRUE(upload.ok()) << upload.status();
-    if (upload->state() != pb::UPLOAD_STATE_COMPLETE) {
-      pb::UploadChunk chunk;
-      chunk.set_upload_id(upload->upload_id());
-      chunk.set_data(bytes);
-      upload = service_->AppendUpload(admin_, chunk);
-      EXPECT_TRUE(upload.ok()) << upload.status();
-    }
-    return upload->blob();
-  }
-
-  // A folder of one file, as a FileTree blob.
-  pb::BlobRef Tree(const std::string& file, const std::string& content) {
-    pb::FileTree tree;
-    pb::TreeEntry* entry = tree.add_entries();
-    entry->set_path(file);
-    *entry->mutable_blob() = Blob(content);
-    return Blob(rpc::TreeToJson(tree), rpc::kTreeMediaType);
-  }
-
-  int64_t MakeScan() {
-    pb::CreateScanRequest request;
-    request.mutable_study_id()->set_value(study_);
-    request.set_name("aisle");
-    *request.mutable_tree() = Tree("rgb.txt", "# scan " + std::to_string(++uploads_) + "\n");
-    auto scan = service_->CreateScan(admin_, request);
-    EXPECT_TRUE(scan.ok()) << scan.status();
-    return scan->id().value();
-  }
-
-  int64_t MakeRecording() {
-    pb::CreateParticipantRequest participant;
-    participant.mutable_study_id()->set_value(study_);
-    participant.set_label("P" + std::to_string(++uploads_));
-    auto created = service_->CreateParticipant(admin_, participant);
-    EXPECT_TRUE(created.ok()) << created.status();
-    pb::CreateRecordingRequest request;
-    request.mutable_study_id()->set_value(study_);
-    *request.mutable_participant_id() = created->id();
-    *request.mutable_tree() = Tree("recording.json", "{\"n\": " + std::to_string(uploads_) + "}");
-    auto recording = service_->CreateRecording(admin_, request);
-    EXPECT_TRUE(recording.ok()) << recording.status();
-    return recording->id().value();
-  }
-
   pb::Job Submit(const std::string& type, int64_t scan, int64_t recording, std::vector<int64_t> after = {}) {
     pb::SubmitJobRequest request;
     request.set_type(type);
@@ -141,13 +72,6 @@ class JobInputsTest : public ::testing::Test {
     EXPECT_TRUE(job.ok()) << job.status();
     return *job;
   }
-
-  testing::TempDir dir_;
-  std::atomic<int64_t> now_ns_{1'700'000'000'000'000'000};
-  std::unique_ptr<Service> service_;
-  Principal admin_;
-  int64_t study_ = 0;
-  int uploads_ = 0;
 };
 
 TEST_F(JobInputsTest, AChainSubmittedAtOnceGetsEachInputWhenLeased) {
@@ -166,7 +90,7 @@ TEST_F(JobInputsTest, AChainSubmittedAtOnceGetsEachInputWhenLeased) {
   auto leased = Lease();
   ASSERT_TRUE(leased.has_value());
   ASSERT_EQ(leased->job().id().value(), build.id().value());
-  const pb::BlobRef model = Tree("model.json", "{\"model\": 1}");
+  const pb::BlobRef model = Folder({{"model.json", "{\"model\": 1}"}});
   const pb::BlobRef model_trajectory = Blob("# model trajectory\n");
   Succeed(*leased, {{"model", model}, {"trajectory", model_trajectory}});
 
@@ -208,8 +132,8 @@ TEST_F(JobInputsTest, MapGazeTakesTheMeshOfTheModelTheRecordingWasLocalizedIn) {
   const int64_t scan_b = MakeScan();
   const int64_t recording = MakeRecording();
   for (int i = 0; i < 3; ++i) Succeed(*Lease(), {});  // the ingest jobs
-  const pb::BlobRef model_a = Tree("model.json", "{\"scan\": \"a\"}"), trajectory_a = Blob("# a\n");
-  const pb::BlobRef model_b = Tree("model.json", "{\"scan\": \"b\"}"), trajectory_b = Blob("# b\n");
+  const pb::BlobRef model_a = Folder({{"model.json", "{\"scan\": \"a\"}"}}), trajectory_a = Blob("# a\n");
+  const pb::BlobRef model_b = Folder({{"model.json", "{\"scan\": \"b\"}"}}), trajectory_b = Blob("# b\n");
   Submit("build-model", scan_a, 0);
   Succeed(*Lease(), {{"model", model_a}, {"trajectory", trajectory_a}});
   const pb::Job localize = Submit("localize-recording", 0, recording);
