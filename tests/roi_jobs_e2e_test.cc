@@ -140,6 +140,8 @@ class RoiJobsEndToEnd : public ::testing::Test {
       seen_["detect-rois.definitions_is_folder"] = fs::is_directory(definitions) ? "yes" : "no";
       seen_["detect-rois.json"] = Read(definitions / "roi_definitions.json");
       seen_["detect-rois.side"] = Read(definitions / "img" / "side.png");
+      seen_["detect-rois.mesh"] = Read(input("mesh"));
+      seen_["detect-rois.trajectory"] = Read(input("trajectory"));
       Write(context.output_dir / "detections.csv", kDetections);
       Write(context.output_dir / "rejected.csv", "frame_index,timestamp_ns,roi_id,part,score,inliers,polygon_px,reason\n");
       Write(context.output_dir / "report.json", "{}");
@@ -226,6 +228,9 @@ TEST_F(RoiJobsEndToEnd, DefinitionsOverRestThenDetectAndProjectThroughTheWorkerM
   EXPECT_EQ(seen_["detect-rois.definitions_is_folder"], "yes");
   EXPECT_THAT(seen_["detect-rois.json"], HasSubstr("\"name\": \"Suzanne-variant\""));
   EXPECT_EQ(seen_["detect-rois.side"], Png(5, 4));
+  // The model and the mesh existed when detect-rois was leased: it gets them to propagate.
+  EXPECT_EQ(seen_["detect-rois.mesh"], "ply fused\n");
+  EXPECT_EQ(seen_["detect-rois.trajectory"], "# model poses\n");
   EXPECT_EQ(seen_["project-rois.polygons"], kDetections);
   EXPECT_EQ(seen_["project-rois.mesh"], "ply fused\n");
   EXPECT_EQ(seen_["project-rois.trajectory"], "# model poses\n");

@@ -633,8 +633,8 @@ TEST(ServiceEndToEnd, BuildModelOnAnUploadedScan) {
   EXPECT_GT(metrics->completeness, 0.8);
 
   // ------------------------------------------------------------------ ROIs (issue 8)
-  // The capture's ROI definitions are uploaded with the CLI; detect-rois (after the ingest)
-  // and project-rois (after the detections, the model and the mesh) run on the worker with
+  // The capture's ROI definitions are uploaded with the CLI; detect-rois (after the ingest,
+  // the model and the mesh, which it propagates its detections with) and project-rois (after the detections, the model and the mesh) run on the worker with
   // what the server passes them when leased.
   const auto upload_definitions = testing::RunCommand(
       absl::StrCat("A3D_SERVER=", cluster.grpc_address(), " A3D_TOKEN=", admin, " ", A3D_BINARY,
@@ -650,7 +650,7 @@ TEST(ServiceEndToEnd, BuildModelOnAnUploadedScan) {
     EXPECT_TRUE(Call(admin, [&](auto* c) { return jobs->SubmitJob(c, request, &job); }).ok());
     return job;
   };
-  const pb::Job detect_job = submit_for_scan("detect-rois", {ingest_job});
+  const pb::Job detect_job = submit_for_scan("detect-rois", {ingest_job, model_job.id().value(), mesh_job.id().value()});
   const pb::Job project_job =
       submit_for_scan("project-rois", {detect_job.id().value(), model_job.id().value(), mesh_job.id().value()});
   const pb::Job projected = WatchUntilFinal(*jobs, admin, project_job.id().value());
@@ -664,6 +664,12 @@ TEST(ServiceEndToEnd, BuildModelOnAnUploadedScan) {
   printf("detect-rois: %.0f detections in %.0f frames\n", detection.at("detections").number_value(),
          detection.at("frames").number_value());
   EXPECT_GT(detection.at("detections").number_value(), 0);
+  // With the model and the mesh, the detections are carried to the frames without one.
+  EXPECT_EQ(detected.inputs().at("mesh").sha256(), fused.outputs().at("mesh").sha256());
+  EXPECT_EQ(detected.inputs().at("trajectory").sha256(), model.files().at("trajectory").sha256());
+  printf("detect-rois: %.0f polygons propagated\n", detection.at("propagated").number_value());
+  EXPECT_GT(detection.at("propagated").number_value(), 0);
+  EXPECT_TRUE(detected.outputs().count("placements"));
   EXPECT_EQ(projected.inputs().at("polygons").sha256(), detected.outputs().at("detections").sha256());
   EXPECT_EQ(projected.inputs().at("mesh").sha256(), fused.outputs().at("mesh").sha256());
   for (const char* output : {"roi_faces", "rois", "mesh_rois", "summary"}) {

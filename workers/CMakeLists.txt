@@ -5,11 +5,11 @@
 add_library(a3d_worker_stages STATIC
   stage.cc ingest_stage.cc build_model_stage.cc fuse_mesh_stage.cc ingest_scan.cc ingest_recording.cc thumbnails.cc
   localize_recording_stage.cc map_gaze_stage.cc study_saliency_stage.cc detect_rois_stage.cc project_rois_stage.cc
-  roi_files.cc gaze_tables.cc pipeline.cc)
+  roi_files.cc scan_frames.cc gaze_tables.cc pipeline.cc)
 target_include_directories(a3d_worker_stages PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(a3d_worker_stages
   PUBLIC a3d_importers a3d_scan a3d_capture a3d_slam a3d_localization a3d_gaze a3d_roi_detection a3d_roi_definitions
-         a3d_roi_projection a3d_fusion a3d_eval a3d_util
+         a3d_roi_projection a3d_roi_placement a3d_fusion a3d_eval a3d_util
          nlohmann_json::nlohmann_json
   PRIVATE opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio)
 target_compile_options(a3d_worker_stages PRIVATE -Wall -Wextra -Wno-unused-parameter)

@@ -6,10 +6,13 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "core/mesh/ply_io.h"
 #include "core/roi/roi_definitions.h"
+#include "core/roi/roi_placement.h"
 #include "core/scan/scan_reader.h"
 #include "core/util/file_io.h"
 #include "core/util/status.h"
+#include "workers/scan_frames.h"
 
 namespace a3d::workers {
 namespace fs = std::filesystem;
@@ -17,16 +20,7 @@ using json = nlohmann::json;
 
 namespace {
 
-
-struct VideoFrames {
-  std::string source;  // "hd_rgb" or "rgb"
-  std::vector<TimedFile> frames;
-};
-
-VideoFrames FramesOf(const RgbdScan& scan) {
-  if (scan.hd && !scan.hd->images.empty()) return {"hd_rgb", scan.hd->images};
-  return {"rgb", scan.rgb};
-}
+constexpr const char* kDetectionsHeader = "frame_index,timestamp_ns,roi_id,part,score,inliers,polygon_px,source\n";
 
 std::string PolygonText(const std::vector<Eigen::Vector2d>& polygon) {
   std::string out;
@@ -39,19 +33,53 @@ std::string Row(const roi::FrameDetections& frame, const roi::RoiDetection& d) {
                          d.score, d.inliers, PolygonText(d.polygon_px));
 }
 
+// A kept detection, remembered for the propagation.
+struct KeptDetection {
+  int64_t frame_index = 0;
+  int roi_id = 0;
+  int part = 0;
+  double score = 0;
+  std::vector<Eigen::Vector2d> polygon_px;
+  std::optional<std::array<Eigen::Vector2d, 4>> corners_px;  // the reference's outer corners, unclipped
+};
+
+// The reference's outer corners through the detection's homography (nullopt when one maps
+// to infinity).
+std::optional<std::array<Eigen::Vector2d, 4>> OuterCornersInFrame(const roi::RoiDetection& d) {
+  const double w = d.reference_width, h = d.reference_height;
+  const std::array<Eigen::Vector2d, 4> outer = {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(w - 0.5, -0.5),
+                                                Eigen::Vector2d(w - 0.5, h - 0.5), Eigen::Vector2d(-0.5, h - 0.5)};
+  std::array<Eigen::Vector2d, 4> corners;
+  for (int k = 0; k < 4; ++k) {
+    const Eigen::Vector3d p = d.frame_from_reference * outer[k].homogeneous();
+    if (!(std::abs(p.z()) > 1e-12)) return std::nullopt;
+    corners[k] = p.head<2>() / p.z();
+    if (!corners[k].allFinite()) return std::nullopt;
+  }
+  return corners;
+}
+
 struct Tables {
-  std::string kept = "frame_index,timestamp_ns,roi_id,part,score,inliers,polygon_px\n";
+  std::map<int64_t, std::vector<std::string>> kept_rows;  // frame -> rows (without source)
   std::string rejected = "frame_index,timestamp_ns,roi_id,part,score,inliers,polygon_px,reason\n";
   std::map<int, json> per_roi;  // roi id -> counts
   int64_t kept_count = 0;
   std::map<std::string, int64_t> rejected_by_reason;
+  std::vector<KeptDetection> kept;
+
+  json& Counts(int roi_id) {
+    json& counts = per_roi[roi_id];
+    if (counts.is_null())
+      counts = {{"detections", 0}, {"polygon", 0}, {"lookalike", 0}, {"temporal", 0}, {"propagated", 0}};
+    return counts;
+  }
 
   void Add(const roi::FrameDetections& frame) {
     for (const roi::RoiDetection& d : frame.detections) {
-      json& counts = per_roi[d.roi_id];
-      if (counts.is_null()) counts = {{"detections", 0}, {"polygon", 0}, {"lookalike", 0}, {"temporal", 0}};
+      json& counts = Counts(d.roi_id);
       if (d.rejection == roi::RejectionReason::kNone) {
-        absl::StrAppend(&kept, Row(frame, d), "\n");
+        kept_rows[frame.frame_index].push_back(absl::StrCat(Row(frame, d), ",detected"));
+        kept.push_back({frame.frame_index, d.roi_id, d.part, d.score, d.polygon_px, OuterCornersInFrame(d)});
         counts["detections"] = counts["detections"].get<int64_t>() + 1;
         ++kept_count;
       } else {
@@ -64,13 +92,142 @@ struct Tables {
   }
 };
 
+// What the propagation did (report.json "propagation").
+struct Propagation {
+  bool ran = false;
+  std::string why_not;  // when it did not run
+  std::vector<roi::RoiPlacement> placements;
+  roi::PlacementStats stats;
+  int64_t detections_without_pose = 0;
+  int64_t frames_with_pose = 0;
+  int64_t outlines = 0;     // polygons added
+  int64_t duplicates = 0;   // outlines left out: a detection of the ROI covers them
+  double seconds = 0;
+};
+
+bool OverlapsDetection(const std::vector<const KeptDetection*>& frame_detections, const roi::PlacementOutline& outline,
+                       double duplicate_iou) {
+  return std::any_of(frame_detections.begin(), frame_detections.end(), [&](const KeptDetection* d) {
+    return d->roi_id == outline.roi_id && roi::ConvexPolygonIou(d->polygon_px, outline.polygon_px) > duplicate_iou;
+  });
+}
+
+// Lifts the kept detections onto the mesh, makes the placements and adds their outlines to
+// every frame with a pose (docs/rois.md, "Propagation").
+absl::StatusOr<Propagation> Propagate(const StageContext& context, const DetectRoisParameters& parameters,
+                                      const FrameSource& source, Tables* tables) {
+  Propagation out;
+  const auto start = StageClock::now();
+  const std::optional<StageInput> mesh_input = FindStageInput(context, "mesh", parameters.mesh);
+  const std::optional<StageInput> trajectory_input = FindStageInput(context, "trajectory", parameters.trajectory);
+  if (!parameters.propagate) {
+    out.why_not = "parameter propagate=false";
+    return out;
+  }
+  if (!mesh_input || !trajectory_input) {
+    out.why_not = absl::StrCat("no ", !mesh_input ? "mesh" : "trajectory",
+                               ": the detections were not carried to the frames without one (run build-model and "
+                               "fuse-mesh first, or give --param mesh=MESH.ply --param trajectory=TRAJECTORY.txt)");
+    return out;
+  }
+  A3D_ASSIGN_OR_RETURN(const TriangleMesh mesh, ReadPly(mesh_input->path));
+  if (mesh.faces.empty()) return absl::InvalidArgumentError(absl::StrCat(mesh_input->description, ": the mesh has no faces"));
+  A3D_ASSIGN_OR_RETURN(const std::vector<TimedPose> trajectory, ReadTumTrajectory(trajectory_input->path));
+  A3D_ASSIGN_OR_RETURN(std::unique_ptr<roi::RoiPlacementFinder> finder,
+                       roi::RoiPlacementFinder::Create(mesh, parameters.placement));
+  out.ran = true;
+  for (const KeptDetection& d : tables->kept) {
+    const std::optional<Rigid3d> pose =
+        WorldFromFrame(source, trajectory, static_cast<size_t>(d.frame_index), parameters.max_pose_gap_ns);
+    if (!pose || !d.corners_px) {
+      ++out.detections_without_pose;
+      continue;
+    }
+    A3D_RETURN_IF_ERROR(finder->AddDetection(source.camera, *pose, {d.roi_id, d.part, d.frame_index, d.score, *d.corners_px})
+                            .status());
+  }
+  out.placements = finder->Placements();
+
+  std::map<int64_t, std::vector<const KeptDetection*>> detections_by_frame;
+  for (const KeptDetection& d : tables->kept) detections_by_frame[d.frame_index].push_back(&d);
+  for (size_t i = 0; i < source.frames.size() && !out.placements.empty(); ++i) {
+    if (i % 50 == 0) {
+      A3D_RETURN_IF_ERROR(context.progress.CheckCancelled("detect-rois"));
+      context.progress.Report(0.95 + 0.03 * static_cast<double>(i) / source.frames.size(),
+                              absl::StrCat("propagating ", out.placements.size(), " placements: frame ", i + 1, " of ",
+                                           source.frames.size()));
+    }
+    const std::optional<Rigid3d> pose = WorldFromFrame(source, trajectory, i, parameters.max_pose_gap_ns);
+    if (!pose) continue;
+    ++out.frames_with_pose;
+    const int64_t frame_index = static_cast<int64_t>(i);
+    const std::vector<const KeptDetection*>& detected = detections_by_frame[frame_index];
+    for (const roi::PlacementOutline& outline : finder->Outlines(source.camera, *pose, out.placements)) {
+      if (OverlapsDetection(detected, outline, parameters.duplicate_iou)) {
+        ++out.duplicates;
+        continue;
+      }
+      const roi::RoiPlacement& placement = out.placements[outline.placement];
+      tables->kept_rows[frame_index].push_back(absl::StrFormat(
+          "%d,%d,%d,%d,%.4f,%d,\"%s\",propagated", frame_index, source.frames[i].timestamp_ns, outline.roi_id,
+          outline.part, placement.score * outline.visible_share, 0, PolygonText(outline.polygon_px)));
+      json& counts = tables->Counts(outline.roi_id);
+      counts["propagated"] = counts["propagated"].get<int64_t>() + 1;
+      ++out.outlines;
+    }
+  }
+  out.stats = finder->stats();
+  out.seconds = SecondsSince(start);
+  return out;
+}
+
+json PlacementsJson(const std::vector<roi::RoiPlacement>& placements) {
+  json list = json::array();
+  for (size_t i = 0; i < placements.size(); ++i) {
+    const roi::RoiPlacement& p = placements[i];
+    json corners = json::array();
+    for (const Eigen::Vector3d& c : p.corners_world) corners.push_back({c.x(), c.y(), c.z()});
+    list.push_back({{"placement", i}, {"roi_id", p.roi_id}, {"part", p.part}, {"corners_m", corners},
+                    {"frames", p.frames}, {"detections", p.detections}, {"score", p.score}});
+  }
+  return {{"placements", list}};
+}
+
+json PropagationJson(const Propagation& p) {
+  if (!p.ran) return {{"ran", false}, {"why_not", p.why_not}};
+  const roi::PlacementStats& s = p.stats;
+  return {{"ran", true},
+          {"placements", p.placements.size()},
+          {"detections_lifted", s.lifted},
+          {"detections_not_lifted",
+           {{"no_pose", p.detections_without_pose}, {"too_few_hits", s.too_few_hits}, {"not_planar", s.not_planar},
+            {"corner_failed", s.corner_failed}}},
+          {"clusters", s.clusters},
+          {"dropped_few_frames", s.dropped_few_frames},
+          {"dropped_conflict", s.dropped_conflict},
+          {"frames_with_pose", p.frames_with_pose},
+          {"outlines_added", p.outlines},
+          {"outlines_covered_by_a_detection", p.duplicates},
+          {"seconds", p.seconds}};
+}
+
+std::string DetectionsCsv(const Tables& tables) {
+  std::string csv = kDetectionsHeader;
+  for (const auto& [frame, rows] : tables.kept_rows) {
+    for (const std::string& row : rows) absl::StrAppend(&csv, row, "\n");
+  }
+  return csv;
+}
+
 }  // namespace
 
 absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const json& p) {
   A3D_RETURN_IF_ERROR(CheckParameterKeys(
       p, {"definitions", "frame_stride", "ratio", "min_inliers", "ransac_threshold_px", "max_instances_per_reference",
           "min_area_px", "lookalike_iou", "temporal_window_s", "temporal_support_window_s", "temporal_max_corner_error", "require_temporal_support",
-          "frame_max_features", "scan_id"}));
+          "frame_max_features", "mesh", "trajectory", "propagate", "max_pose_gap_ms", "min_placement_frames",
+          "plane_inlier_m", "merge_fraction", "conflict_support_ratio", "occlusion_tolerance_m", "min_outline_area_px",
+          "duplicate_iou", "scan_id"}));
   DetectRoisParameters out;
   roi::RoiDetectorOptions& o = out.detector;
   A3D_ASSIGN_OR_RETURN(out.definitions, StringParameter(p, "definitions", ""));
@@ -91,6 +248,22 @@ absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const json& p) {
                        BoolParameter(p, "require_temporal_support", o.require_temporal_support));
   A3D_ASSIGN_OR_RETURN(o.frame_max_features, IntParameterIn(p, "frame_max_features", o.frame_max_features, 10, 100000));
   A3D_RETURN_IF_ERROR(o.Validate());
+  A3D_ASSIGN_OR_RETURN(out.mesh, StringParameter(p, "mesh", ""));
+  A3D_ASSIGN_OR_RETURN(out.trajectory, StringParameter(p, "trajectory", ""));
+  A3D_ASSIGN_OR_RETURN(out.propagate, BoolParameter(p, "propagate", out.propagate));
+  A3D_ASSIGN_OR_RETURN(const double max_pose_gap_ms, DoubleParameterIn(p, "max_pose_gap_ms", 70, 0, 10000));
+  out.max_pose_gap_ns = static_cast<int64_t>(std::llround(max_pose_gap_ms * 1e6));
+  roi::RoiPlacementOptions& q = out.placement;
+  A3D_ASSIGN_OR_RETURN(q.min_frames, IntParameterIn(p, "min_placement_frames", q.min_frames, 1, 1000000));
+  A3D_ASSIGN_OR_RETURN(q.plane_inlier_m, DoubleParameterIn(p, "plane_inlier_m", q.plane_inlier_m, 1e-5, 1));
+  A3D_ASSIGN_OR_RETURN(q.merge_fraction, DoubleParameterIn(p, "merge_fraction", q.merge_fraction, 0.001, 2));
+  A3D_ASSIGN_OR_RETURN(q.conflict_support_ratio,
+                       DoubleParameterIn(p, "conflict_support_ratio", q.conflict_support_ratio, 1, 1e6));
+  A3D_ASSIGN_OR_RETURN(q.occlusion_tolerance_m,
+                       DoubleParameterIn(p, "occlusion_tolerance_m", q.occlusion_tolerance_m, 0, 10));
+  A3D_ASSIGN_OR_RETURN(q.min_outline_area_px, DoubleParameterIn(p, "min_outline_area_px", q.min_outline_area_px, 0, 1e9));
+  A3D_RETURN_IF_ERROR(q.Validate());
+  A3D_ASSIGN_OR_RETURN(out.duplicate_iou, DoubleParameterIn(p, "duplicate_iou", out.duplicate_iou, 0, 1));
   return out;
 }
 
@@ -112,7 +285,7 @@ absl::StatusOr<StageResult> RunDetectRois(const StageContext& context) {
                        roi::ReadRoiDefinitionsJson(definitions_input->path));
   A3D_ASSIGN_OR_RETURN(std::vector<roi::RoiReference> references, roi::LoadRoiReferences(definitions));
   A3D_ASSIGN_OR_RETURN(const RgbdScan scan, ReadScan(context.input_dir));
-  const VideoFrames video = FramesOf(scan);
+  const FrameSource video = FrameSourceOf(scan);
   if (video.frames.empty()) return absl::InvalidArgumentError(absl::StrCat(context.input_dir.string(), ": the scan has no frames"));
   A3D_ASSIGN_OR_RETURN(std::unique_ptr<roi::RoiDetector> detector,
                        roi::RoiDetector::Create(std::move(references), parameters.detector));
@@ -157,17 +330,25 @@ absl::StatusOr<StageResult> RunDetectRois(const StageContext& context) {
   decide_and_release(0, true);
   const double detect_s = SecondsSince(detect_start);
 
-  context.progress.Report(0.97, "writing the detections");
-  A3D_RETURN_IF_ERROR(WriteFileAtomically(context.output_dir / "detections.csv", tables.kept));
+  context.progress.Report(0.95, "propagating the detections to every frame");
+  A3D_ASSIGN_OR_RETURN(const Propagation propagation, Propagate(context, parameters, video, &tables));
+
+  context.progress.Report(0.98, "writing the detections");
+  A3D_RETURN_IF_ERROR(WriteFileAtomically(context.output_dir / "detections.csv", DetectionsCsv(tables)));
   A3D_RETURN_IF_ERROR(WriteFileAtomically(context.output_dir / "rejected.csv", tables.rejected));
+  if (propagation.ran) {
+    A3D_RETURN_IF_ERROR(
+        WriteFileAtomically(context.output_dir / "placements.json", PlacementsJson(propagation.placements).dump(2) + "\n"));
+  }
   json per_roi = json::object();
   for (const auto& [id, counts] : tables.per_roi) per_roi[std::to_string(id)] = counts;
   json warnings = json::array();
   for (const std::string& skipped : detector->skipped_references()) warnings.push_back(absl::StrCat("left out: ", skipped));
   if (tables.kept_count == 0)
     warnings.push_back("no ROI was detected in any frame: is this the scan of the place the definitions show?");
+  if (!propagation.ran && parameters.propagate) warnings.push_back(propagation.why_not);
   const json report = {
-      {"source", video.source},
+      {"source", video.name},
       {"frames", frames_done},
       {"frames_in_video", video.frames.size()},
       {"frame_stride", parameters.frame_stride},
@@ -175,21 +356,26 @@ absl::StatusOr<StageResult> RunDetectRois(const StageContext& context) {
       {"references", detector->references().size()},
       {"references_left_out", detector->skipped_references().size()},
       {"detections", tables.kept_count},
+      {"propagated", propagation.outlines},
+      {"propagation", PropagationJson(propagation)},
       {"rejected", tables.rejected_by_reason},
       {"per_roi", per_roi},
       {"definitions", definitions_input->description},
       {"warnings", warnings},
       {"fps", detect_s > 0 ? frames_done / detect_s : 0.0},
-      {"timings_s", {{"setup", setup_s}, {"detect", detect_s}, {"total", SecondsSince(start)}}}};
+      {"timings_s",
+       {{"setup", setup_s}, {"detect", detect_s}, {"propagate", propagation.seconds}, {"total", SecondsSince(start)}}}};
   A3D_RETURN_IF_ERROR(WriteFileAtomically(context.output_dir / "report.json", report.dump(2) + "\n"));
   StageResult result;
   result.summary = report;
-  result.headline = absl::StrFormat("%d detections of %d ROIs in %d frames (%.2f fps)%s", tables.kept_count,
+  result.headline = absl::StrFormat("%d detections of %d ROIs in %d frames (%.2f fps), %d more from %d placements%s",
+                                    tables.kept_count,
                                     std::count_if(tables.per_roi.begin(), tables.per_roi.end(),
                                                   [](const auto& e) { return e.second["detections"].template get<int64_t>() > 0; }),
-                                    frames_done, detect_s > 0 ? frames_done / detect_s : 0.0,
-                                    warnings.empty() ? "" : absl::StrCat("; ", warnings.size(), " warning(s), see report.json"));
+                                    frames_done, detect_s > 0 ? frames_done / detect_s : 0.0, propagation.outlines,
+                                    propagation.placements.size(), warnings.empty() ? "" : absl::StrCat("; ", warnings.size(), " warning(s), see report.json"));
   result.outputs = {{"detections", "detections.csv"}, {"rejected", "rejected.csv"}, {"summary", "report.json"}};
+  if (propagation.ran) result.outputs.push_back({"placements", "placements.json"});
   return result;
 }
 

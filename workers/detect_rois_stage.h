@@ -19,6 +19,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/roi/roi_detection.h"
+#include "core/roi/roi_placement.h"
 #include "workers/stage.h"
 
 namespace a3d::workers {
@@ -27,6 +28,15 @@ struct DetectRoisParameters {
   std::string definitions;  // parameter `definitions`, empty when not given
   int frame_stride = 1;
   roi::RoiDetectorOptions detector;
+  // Propagation (docs/rois.md): with a mesh and the scan camera's trajectory.
+  std::string mesh;        // parameter `mesh`, empty when not given
+  std::string trajectory;  // parameter `trajectory`
+  bool propagate = true;
+  int64_t max_pose_gap_ns = 70'000'000;
+  roi::RoiPlacementOptions placement;
+  // A placement's outline is not added to a frame where a detection of its ROI overlaps it
+  // by more than this IoU (the detection is kept instead).
+  double duplicate_iou = 0.3;
 };
 
 absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const nlohmann::json& parameters);

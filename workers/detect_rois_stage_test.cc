@@ -1,13 +1,26 @@
 #include "workers/detect_rois_stage.h"
 
+#include <random>
+#include <set>
+#include <sstream>
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
+#include "absl/strings/str_cat.h"
+#include "core/eval/result_tables.h"
+#include "core/mesh/ply_io.h"
+#include "core/roi/roi_placement.h"
+#include "core/scan/tum_format.h"
+#include "core/util/file_io.h"
 #include "tests/support/test_support.h"
 
 namespace a3d::workers {
 namespace {
 
+namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
 TEST(DetectRoisParameters, DefaultsAreTheDetectorsAndValuesAreChecked) {
@@ -39,6 +52,140 @@ TEST(DetectRoisStage, WithoutDefinitionsSaysWhereToGetThem) {
   EXPECT_TRUE(std::filesystem::is_empty(dir / "out"));
   context.parameters = {{"definitions", (dir / "missing.json").string()}};
   EXPECT_THAT(RunDetectRois(context).status().message(), HasSubstr("missing.json"));
+}
+
+// Propagation on a rendered scan: a textured package front (0.6 x 0.45 m) on a wall at
+// z = 2 m, six colour frames at 5 Hz from a camera moving along x. Detection runs on every
+// other frame (frame_stride 2); with the wall mesh and the trajectory, the package's
+// placement carries it to the frames in between.
+class DetectRoisPropagationTest : public ::testing::Test {
+ protected:
+  static constexpr double kWallZ = 2.0;
+  static constexpr int kFrames = 6;
+  static constexpr int64_t kStartNs = 1'000'000'000;
+
+  void SetUp() override {
+    std::mt19937 random(7);
+    std::uniform_int_distribution<int> level(0, 255);
+    cv::Mat reference(225, 300, CV_8UC3);
+    for (int y = 0; y < reference.rows; y += 15) {  // blocks of random colours: many SIFT corners
+      for (int x = 0; x < reference.cols; x += 15) {
+        reference(cv::Rect(x, y, 15, 15)).setTo(cv::Scalar(level(random), level(random), level(random)));
+      }
+    }
+    cv::GaussianBlur(reference, reference, cv::Size(3, 3), 0);
+    fs::create_directories(dir_ / "scan" / "rgb");
+    fs::create_directories(dir_ / "scan" / "depth");
+    ASSERT_TRUE(cv::imwrite((dir_ / "reference.png").string(), reference));
+    testing::WriteTextFile(dir_ / "roi_definitions.json",
+                           R"({"rois": [{"id": 4, "name": "Muesli", "parts": [{"part": 0, "image": "reference.png"}]}]})");
+
+    RgbdScan scan;
+    scan.camera = camera_;
+    std::vector<TimedPose> trajectory;
+    for (int i = 0; i < kFrames; ++i) {
+      const int64_t t = kStartNs + i * 200'000'000;
+      const Rigid3d pose(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-0.25 + 0.1 * i, 0.03, 0));
+      scan.rgb.push_back({t, absl::StrCat("rgb/", i, ".png")});
+      scan.depth.push_back({t, absl::StrCat("depth/", i, ".png")});
+      trajectory.push_back({t, pose});
+      poses_.push_back(pose);
+      const cv::Mat frame = Render(reference, pose);
+      ASSERT_TRUE(cv::imwrite((dir_ / "scan" / "rgb" / absl::StrCat(i, ".png")).string(), frame));
+      ASSERT_TRUE(cv::imwrite((dir_ / "scan" / "depth" / absl::StrCat(i, ".png")).string(),
+                              cv::Mat(camera_.height, camera_.width, CV_16U, cv::Scalar(0))));
+    }
+    ASSERT_TRUE(WriteTumScan(scan, dir_ / "scan").ok());
+    TriangleMesh wall;
+    wall.vertices = {{-3, -3, 2}, {3, -3, 2}, {3, 3, 2}, {-3, 3, 2}};
+    wall.faces = {{0, 1, 2}, {0, 2, 3}};
+    ASSERT_TRUE(WritePly(wall, dir_ / "wall.ply").ok());
+    ASSERT_TRUE(WriteFileAtomically(dir_ / "trajectory.txt", FormatTumTrajectory(trajectory)).ok());
+    fs::create_directories(dir_ / "out");
+  }
+
+  std::vector<Eigen::Vector2d> TrueOutline(const Rigid3d& world_from_camera) const {
+    std::vector<Eigen::Vector2d> out;
+    for (const Eigen::Vector3d& corner : corners_world_) out.push_back(*camera_.Project(world_from_camera.Inverse() * corner));
+    return out;
+  }
+
+  // The reference warped onto a grey, faintly noisy frame through the wall's homography.
+  cv::Mat Render(const cv::Mat& reference, const Rigid3d& pose) const {
+    cv::Mat frame(camera_.height, camera_.width, CV_8UC3);
+    cv::randu(frame, cv::Scalar(120, 120, 120), cv::Scalar(136, 136, 136));
+    const std::vector<Eigen::Vector2d> outline = TrueOutline(pose);
+    const float w = static_cast<float>(reference.cols), h = static_cast<float>(reference.rows);
+    const std::vector<cv::Point2f> from = {{-0.5f, -0.5f}, {w - 0.5f, -0.5f}, {w - 0.5f, h - 0.5f}, {-0.5f, h - 0.5f}};
+    std::vector<cv::Point2f> to;
+    for (const Eigen::Vector2d& p : outline) to.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
+    cv::warpPerspective(reference, frame, cv::getPerspectiveTransform(from, to), frame.size(), cv::INTER_LINEAR,
+                        cv::BORDER_TRANSPARENT);
+    return frame;
+  }
+
+  StageContext Context(nlohmann::json parameters) {
+    return StageContext{dir_ / "scan", dir_ / "out", std::move(parameters), "scan", {}, {}};
+  }
+
+  testing::TempDir dir_;
+  const Camera camera_ = Camera::Pinhole(640, 480, 500, 500, 319.5, 239.5);
+  const std::array<Eigen::Vector3d, 4> corners_world_ = {
+      Eigen::Vector3d(-0.3, -0.225, kWallZ), Eigen::Vector3d(0.3, -0.225, kWallZ), Eigen::Vector3d(0.3, 0.225, kWallZ),
+      Eigen::Vector3d(-0.3, 0.225, kWallZ)};
+  std::vector<Rigid3d> poses_;
+};
+
+TEST_F(DetectRoisPropagationTest, ThePlacementCarriesDetectionsToTheFramesNotSearched) {
+  const absl::StatusOr<StageResult> result = RunDetectRois(Context({{"definitions", (dir_ / "roi_definitions.json").string()},
+                                                                    {"mesh", (dir_ / "wall.ply").string()},
+                                                                    {"trajectory", (dir_ / "trajectory.txt").string()},
+                                                                    {"frame_stride", 2}}));
+  ASSERT_TRUE(result.ok()) << result.status();
+  const nlohmann::json& report = result->summary;
+  EXPECT_EQ(report["propagation"]["ran"], true) << report.dump(2);
+  EXPECT_EQ(report["propagation"]["placements"], 1) << report.dump(2);
+  EXPECT_EQ(report["detections"], 3) << report.dump(2);
+
+  absl::StatusOr<std::vector<RoiPolygon>> rows = ReadRoiPolygonsCsv(dir_ / "out" / "detections.csv");
+  ASSERT_TRUE(rows.ok()) << rows.status();
+  std::set<int64_t> detected_frames, propagated_frames;
+  std::istringstream csv(testing::ReadTextFile(dir_ / "out" / "detections.csv"));
+  std::string line;
+  std::getline(csv, line);  // header
+  while (std::getline(csv, line)) {
+    const int64_t frame = std::stoll(line.substr(0, line.find(',')));
+    const bool propagated = line.size() > 11 && line.substr(line.size() - 11) == ",propagated";
+    (propagated ? propagated_frames : detected_frames).insert(frame);
+  }
+  EXPECT_EQ(detected_frames, (std::set<int64_t>{0, 2, 4}));
+  EXPECT_EQ(propagated_frames, (std::set<int64_t>{1, 3, 5}));
+  ASSERT_EQ(rows->size(), 6u);
+  for (const RoiPolygon& row : *rows) {
+    EXPECT_EQ(row.roi_id, 4);
+    EXPECT_GT(roi::ConvexPolygonIou(row.polygon_px, TrueOutline(poses_[row.frame_index])), 0.97)
+        << "frame " << row.frame_index;
+  }
+  const nlohmann::json placements = nlohmann::json::parse(testing::ReadTextFile(dir_ / "out" / "placements.json"));
+  ASSERT_EQ(placements["placements"].size(), 1u);
+  EXPECT_EQ(placements["placements"][0]["frames"], 3);
+  for (int k = 0; k < 4; ++k) {
+    const auto& c = placements["placements"][0]["corners_m"][k];
+    EXPECT_LT((Eigen::Vector3d(c[0], c[1], c[2]) - corners_world_[k]).norm(), 0.01) << "corner " << k;
+  }
+}
+
+TEST_F(DetectRoisPropagationTest, WithoutAMeshItDetectsOnlyAndSaysWhatPropagationNeeds) {
+  const absl::StatusOr<StageResult> result =
+      RunDetectRois(Context({{"definitions", (dir_ / "roi_definitions.json").string()}, {"frame_stride", 2}}));
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ(result->summary["propagation"]["ran"], false);
+  EXPECT_THAT(result->summary["warnings"].dump(), HasSubstr("--param mesh="));
+  EXPECT_EQ(result->summary["propagated"], 0);
+  EXPECT_FALSE(fs::exists(dir_ / "out" / "placements.json"));
+  absl::StatusOr<std::vector<RoiPolygon>> rows = ReadRoiPolygonsCsv(dir_ / "out" / "detections.csv");
+  ASSERT_TRUE(rows.ok()) << rows.status();
+  EXPECT_EQ(rows->size(), 3u);
 }
 
 }  // namespace

@@ -52,11 +52,18 @@ fs::path RoiDefinitions(const CaptureFolder& capture) {
 }
 
 // The ROIs' reference images found in the scan's HD video, into OUT/roi2d (a3d-eval scores
-// detections.csv there). Skipped when the capture has no ROI definitions.
+// detections.csv there), and carried to every frame through OUT/mesh/mesh.ply and the
+// model's poses when fuse-mesh and build-model succeeded. Skipped when the capture has no
+// ROI definitions.
 std::vector<PipelineTask> DetectRoisTasks(const CaptureFolder& capture, const fs::path& out_dir) {
   if (capture.scan_dir.empty()) return {};
   PipelineTask task{"detect-rois", "scan", "scan", capture.scan_dir, out_dir / "roi2d"};
   task.parameters["definitions"] = fs::absolute(RoiDefinitions(capture)).string();
+  const fs::path mesh = out_dir / "mesh" / "mesh.ply", trajectory = out_dir / "slam" / "trajectory.txt";
+  if (Exists(mesh) && Exists(trajectory)) {
+    task.parameters["mesh"] = fs::absolute(mesh).string();
+    task.parameters["trajectory"] = fs::absolute(trajectory).string();
+  }
   if (!Exists(RoiDefinitions(capture)))
     task.skip_reason = absl::StrCat("no ROI definitions: ", RoiDefinitions(capture).string(), " not found");
   return {task};

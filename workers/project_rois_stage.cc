@@ -16,6 +16,7 @@
 #include "core/util/file_io.h"
 #include "core/util/status.h"
 #include "workers/roi_files.h"
+#include "workers/scan_frames.h"
 
 namespace a3d::workers {
 namespace fs = std::filesystem;
@@ -29,15 +30,6 @@ namespace {
 constexpr int64_t kFrameTimeToleranceNs = 1'000'000;
 constexpr int kViewsPerProgressReport = 10;
 constexpr size_t kListedFramesWithoutPose = 10;
-
-// The frames `frame_index` counts: the HD stream's or the colour camera's.
-struct FrameSource {
-  std::string name;  // "hd_rgb" or "rgb"
-  std::string list;  // "hd_rgb.txt", "rgb.txt"
-  Camera camera;
-  Rigid3d rgb_from_frame;  // identity for the colour camera
-  std::vector<TimedFile> frames;
-};
 
 struct Inputs {
   StageInput mesh_input;
@@ -57,20 +49,6 @@ struct Views {
   std::vector<int64_t> first_frames_without_pose;
   int polygons_used = 0;
 };
-
-absl::StatusOr<FrameSource> ReadFrameSource(const fs::path& scan_dir, const std::string& source) {
-  ScanReadOptions options;
-  options.check_image_files = false;  // only the lists and camera.json are needed
-  absl::StatusOr<RgbdScan> scan = ReadScan(scan_dir, options);
-  if (!scan.ok()) return Annotate(scan.status(), "project-rois reads the scan's camera.json and frame lists");
-  const bool hd = source == "hd_rgb" || (source == "auto" && scan->hd.has_value());
-  if (hd && !scan->hd) {
-    return absl::FailedPreconditionError(
-        "parameter source=hd_rgb, but the scan has no HD stream (camera.json hd_camera + hd_rgb.txt)");
-  }
-  if (hd) return FrameSource{"hd_rgb", scan->hd->image_list, scan->hd->camera, scan->hd->rgb_from_hd, scan->hd->images};
-  return FrameSource{"rgb", std::string(kTumRgbListName), scan->camera, Rigid3d::Identity(), scan->rgb};
-}
 
 absl::Status ReadOptionalInputs(const StageContext& context, const ProjectRoisParameters& parameters, Inputs* in) {
   in->polygons_input = FindStageInput(context, "polygons", parameters.polygons);
@@ -93,7 +71,7 @@ absl::Status ReadOptionalInputs(const StageContext& context, const ProjectRoisPa
           "passes its trajectory) or give --param trajectory=FILE (TUM)");
     }
     A3D_ASSIGN_OR_RETURN(in->trajectory, ReadTumTrajectory(in->trajectory_input->path));
-    A3D_ASSIGN_OR_RETURN(in->source, ReadFrameSource(context.input_dir, parameters.source));
+    A3D_ASSIGN_OR_RETURN(in->source, ReadFrameSource(context.input_dir, parameters.source, "project-rois"));
   }
   if (in->rois3d_input) {
     A3D_ASSIGN_OR_RETURN(in->manual, ReadRois3dJson(in->rois3d_input->path));
@@ -166,9 +144,8 @@ absl::StatusOr<Views> BuildViews(const Inputs& in, int64_t max_pose_gap_ns) {
   }
   out.frames = static_cast<int>(by_frame.size());
   for (auto& [frame, polygons] : by_frame) {
-    const std::optional<Rigid3d> world_from_rgb =
-        gaze::InterpolatePose(in.trajectory, source.frames[frame].timestamp_ns, max_pose_gap_ns);
-    if (!world_from_rgb) {
+    const std::optional<Rigid3d> world_from_frame = WorldFromFrame(source, in.trajectory, frame, max_pose_gap_ns);
+    if (!world_from_frame) {
       ++out.frames_without_pose;
       if (out.first_frames_without_pose.size() < kListedFramesWithoutPose)
         out.first_frames_without_pose.push_back(frame);
@@ -176,7 +153,7 @@ absl::StatusOr<Views> BuildViews(const Inputs& in, int64_t max_pose_gap_ns) {
     }
     out.polygons_used += static_cast<int>(polygons.size());
     out.views.push_back({absl::StrCat(in.polygons_input->description, " frame_index ", frame, " (", source.list, ")"),
-                         source.camera, *world_from_rgb * source.rgb_from_frame, std::move(polygons)});
+                         source.camera, *world_from_frame, std::move(polygons)});
   }
   return out;
 }

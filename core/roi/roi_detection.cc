@@ -117,16 +117,16 @@ double ConvexIou(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen:
   return uni > 0 ? inter / uni : 0.0;
 }
 
-// Pixel-centre corners -> the reference's outline in the frame in pixel-corner coordinates,
-// clipped to the frame rectangle.
+// The reference's outer corners in the frame -> its outline clipped to the frame rectangle
+// [-0.5, width - 0.5] x [-0.5, height - 0.5]. Both in the camera's pixel coordinates (pixel
+// (c, r) spans c +- 0.5, r +- 0.5), as a3d-sim's roi2d.csv.
 std::vector<Eigen::Vector2d> ClippedPolygon(const std::array<Eigen::Vector2d, 4>& corners_centre,
                                             int frame_width, int frame_height) {
   std::vector<cv::Point2f> quad;
-  for (const Eigen::Vector2d& c : corners_centre) quad.emplace_back(c.x() + 0.5, c.y() + 0.5);
+  for (const Eigen::Vector2d& c : corners_centre) quad.emplace_back(c.x(), c.y());
   if (cv::contourArea(quad, true) < 0) std::reverse(quad.begin(), quad.end());
-  const std::vector<cv::Point2f> frame_rect = {
-      {0.f, 0.f}, {static_cast<float>(frame_width), 0.f},
-      {static_cast<float>(frame_width), static_cast<float>(frame_height)}, {0.f, static_cast<float>(frame_height)}};
+  const float right = static_cast<float>(frame_width) - 0.5f, bottom = static_cast<float>(frame_height) - 0.5f;
+  const std::vector<cv::Point2f> frame_rect = {{-0.5f, -0.5f}, {right, -0.5f}, {right, bottom}, {-0.5f, bottom}};
   std::vector<cv::Point2f> clipped;
   cv::intersectConvexConvex(quad, frame_rect, clipped, true);
   std::vector<Eigen::Vector2d> out;
@@ -449,7 +449,7 @@ void RoiDetector::Impl::FindInstances(int reference, std::vector<Match> matches,
     const std::vector<cv::Point2f> outline = ToCvPolygon(detection.polygon_px);
     for (size_t i = 0; i < matches.size(); ++i) {
       if (mask.at<uint8_t>(static_cast<int>(i))) continue;
-      if (outline.size() >= 3 && cv::pointPolygonTest(outline, cv::Point2f(to[i].x + 0.5f, to[i].y + 0.5f), false) >= 0)
+      if (outline.size() >= 3 && cv::pointPolygonTest(outline, to[i], false) >= 0)
         continue;
       rest.push_back(matches[i]);
     }
@@ -613,7 +613,7 @@ std::vector<int> KeypointsInside(const features::FrameFeatures& f, const std::ve
   std::vector<int> out;
   for (size_t i = 0; i < f.keypoints.size(); ++i) {
     const Eigen::Vector2f& p = f.keypoints[i].pixel;
-    if (cv::pointPolygonTest(grown, cv::Point2f(p.x() + 0.5f, p.y() + 0.5f), false) >= 0) out.push_back(static_cast<int>(i));
+    if (cv::pointPolygonTest(grown, cv::Point2f(p.x(), p.y()), false) >= 0) out.push_back(static_cast<int>(i));
   }
   return out;
 }

@@ -117,8 +117,9 @@ struct RoiDetection {
   // frame_px = H * reference_px (homogeneous; reference pixels of the image as given), both
   // with pixel centres at integer coordinates.
   Eigen::Matrix3d frame_from_reference = Eigen::Matrix3d::Identity();
-  // The reference's outer corners (pixel-corner convention, as a3d-eval's roi2d.csv) in
-  // the frame, clipped to the frame; 3 or more vertices.
+  // The reference's outer corners in the frame, clipped to the frame; 3 or more vertices.
+  // In the camera's pixel coordinates (pixel (c, r) spans c +- 0.5, r +- 0.5), as
+  // a3d-eval's roi2d.csv.
   std::vector<Eigen::Vector2d> polygon_px;
   RejectionReason rejection = RejectionReason::kNone;
 };

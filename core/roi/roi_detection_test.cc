@@ -91,7 +91,7 @@ std::vector<Eigen::Vector2d> TrueOutline(const cv::Matx33d& h, int width, int he
   for (const cv::Point2d c : {cv::Point2d(-0.5, -0.5), cv::Point2d(width - 0.5, -0.5),
                               cv::Point2d(width - 0.5, height - 0.5), cv::Point2d(-0.5, height - 0.5)}) {
     const cv::Vec3d q = h * cv::Vec3d(c.x, c.y, 1);
-    out.emplace_back(q[0] / q[2] + 0.5, q[1] / q[2] + 0.5);
+    out.emplace_back(q[0] / q[2], q[1] / q[2]);
   }
   return out;
 }

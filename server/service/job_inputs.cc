@@ -315,8 +315,9 @@ absl::StatusOr<ServiceImpl::ProjectionInputs> ServiceImpl::ProjectionMeshAndPose
   return found;
 }
 
-// detect-rois: "definitions", the study's definitions folder. project-rois also takes the
-// model's "trajectory" and the scan's "mesh" (ProjectionMeshAndPoses), the model's manual 3D
+// detect-rois: "definitions", the study's definitions folder, and the model's "trajectory"
+// and the scan's "mesh" (ProjectionMeshAndPoses) when both exist. project-rois also takes the
+// model's "trajectory" and the scan's "mesh" (required), the model's manual 3D
 // ROIs as "rois3d" when it has some, and the 2D "polygons" (a detect-rois dependency's
 // detections, else the scan's newest; with polygon_source=manual the scan's uploaded
 // polygons), which manual 3D ROIs make optional unless polygon_source=manual.
@@ -336,9 +337,16 @@ absl::Status ServiceImpl::ResolveRoiJobInputs(const pb::Job& job, bool required,
                                                       ": upload them with `a3d roi-definitions upload --study ", study_id,
                                                       " FILE.json`"));
   }
-  if (job.type() != "project-rois") return absl::OkStatus();
-
   A3D_ASSIGN_OR_RETURN(const ProjectionInputs projection, ProjectionMeshAndPoses(job));
+  if (job.type() == "detect-rois") {
+    // Optional: with both, detect-rois carries its detections to every frame (docs/rois.md,
+    // "Propagation"); without, it says so in its report.
+    if (projection.trajectory && projection.mesh) {
+      (*inputs)["trajectory"] = *projection.trajectory;
+      (*inputs)["mesh"] = *projection.mesh;
+    }
+    return absl::OkStatus();
+  }
   const std::optional<pb::BlobRef>& trajectory = projection.trajectory;
   const std::optional<pb::BlobRef>& mesh = projection.mesh;
   if (trajectory) {

@@ -459,6 +459,8 @@ TEST_F(RoisTest, DetectRoisWithoutDefinitionsFailsAtLeaseSayingHowToUploadThem) 
   EXPECT_EQ(lease->job().inputs().at("definitions").sha256(), definitions->folder().sha256());
   EXPECT_EQ(lease->job().inputs().at("definitions").media_type(), rpc::kTreeMediaType);
   EXPECT_TRUE(lease->job().inputs().count("tree"));
+  EXPECT_FALSE(lease->job().inputs().count("mesh")) << "no model or mesh yet: detect-rois runs without propagation";
+  EXPECT_FALSE(lease->job().inputs().count("trajectory"));
 }
 
 // The whole ROI chain submitted at once; project-rois' results become the model's ROIs, and
@@ -482,9 +484,15 @@ TEST_F(RoisTest, ProjectRoisGetsItsInputsRecordsTheModelRoisAndMapGazeThenTakesT
   const pb::BlobRef mesh = Blob("ply fused mesh");
   RunNext("fuse-mesh", {{"mesh", mesh}});
   const pb::BlobRef detections = Blob("frame_index,timestamp_ns,roi_id,part,score,inliers,polygon_px\n");
-  RunNext("detect-rois", {{"detections", detections}});
-
+  // detect-rois gets the model's poses and the mesh (to propagate its detections with).
   auto lease = Lease();
+  ASSERT_TRUE(lease.has_value());
+  ASSERT_EQ(lease->job().id().value(), detect.id().value());
+  EXPECT_EQ(lease->job().inputs().at("trajectory").sha256(), model_poses.sha256());
+  EXPECT_EQ(lease->job().inputs().at("mesh").sha256(), mesh.sha256());
+  Succeed(*lease, {{"detections", detections}});
+
+  lease = Lease();
   ASSERT_TRUE(lease.has_value());
   ASSERT_EQ(lease->job().id().value(), project.id().value());
   const auto& inputs = lease->job().inputs();
