@@ -227,7 +227,7 @@ absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const json& p) {
           "min_area_px", "lookalike_iou", "temporal_window_s", "temporal_support_window_s", "temporal_max_corner_error", "require_temporal_support",
           "frame_max_features", "mesh", "trajectory", "propagate", "max_pose_gap_ms", "min_placement_frames",
           "plane_inlier_m", "merge_fraction", "conflict_support_ratio", "occlusion_tolerance_m", "min_outline_area_px",
-          "duplicate_iou", "scan_id"}));
+          "min_visible_share", "duplicate_iou", "scan_id"}));
   DetectRoisParameters out;
   roi::RoiDetectorOptions& o = out.detector;
   A3D_ASSIGN_OR_RETURN(out.definitions, StringParameter(p, "definitions", ""));
@@ -262,6 +262,7 @@ absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const json& p) {
   A3D_ASSIGN_OR_RETURN(q.occlusion_tolerance_m,
                        DoubleParameterIn(p, "occlusion_tolerance_m", q.occlusion_tolerance_m, 0, 10));
   A3D_ASSIGN_OR_RETURN(q.min_outline_area_px, DoubleParameterIn(p, "min_outline_area_px", q.min_outline_area_px, 0, 1e9));
+  A3D_ASSIGN_OR_RETURN(q.min_visible_share, DoubleParameterIn(p, "min_visible_share", q.min_visible_share, 0, 1));
   A3D_RETURN_IF_ERROR(q.Validate());
   A3D_ASSIGN_OR_RETURN(out.duplicate_iou, DoubleParameterIn(p, "duplicate_iou", out.duplicate_iou, 0, 1));
   return out;

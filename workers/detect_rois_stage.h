@@ -2,20 +2,29 @@
 // Stage "detect-rois" (issue 8, docs/rois.md): the ROIs' reference images found in a scan's
 // HD video (or its colour frames when it has none) by core/roi/roi_detection.h: SIFT, ratio
 // test, RANSAC homography, polygon sanity, the look-alike contest and the temporal filter.
-// Writes
-//   detections.csv  frame_index,timestamp_ns,roi_id,part,score,inliers,polygon_px: the kept
-//                   detections (a3d-eval's roi2d/detections.csv)
-//   rejected.csv    the same columns plus reason (polygon, lookalike, temporal)
-//   report.json     frames, seconds, fps, detections and rejections per ROI and reason
-// and returns them as outputs "detections", "rejected" and "summary".
+// With the mesh and the colour camera's trajectory, the kept detections are lifted onto the
+// mesh as placements and carried to every frame with a pose (core/roi/roi_placement.h,
+// "propagation"). Writes
+//   detections.csv  frame_index,timestamp_ns,roi_id,part,score,inliers,polygon_px,source: the
+//                   kept detections (source "detected") and the placements' outlines in the
+//                   frames (source "propagated"); a3d-eval's roi2d/detections.csv
+//   rejected.csv    the detector's dropped candidates, plus reason (polygon, lookalike, temporal)
+//   placements.json with propagation: each placement's 3D corners, frames, detections, score
+//   report.json     frames, seconds, fps, detections, propagation, rejections per ROI and reason
+// and returns them as outputs "detections", "rejected", "placements" and "summary".
 //
 // Input folder: the scan. The definitions: the job's input file "definitions" (the server
-// passes the study's) or parameter `definitions` (roi_definitions.json, docs/rois.md).
+// passes the study's) or parameter `definitions` (roi_definitions.json, docs/rois.md). The
+// mesh and trajectory: job inputs "mesh" and "trajectory" (the server passes them when the
+// scan has a model and a mesh) or parameters `mesh` and `trajectory`.
 // Parameters (all optional besides the definitions): definitions, frame_stride (1),
 // ratio (0.8), min_inliers (12), ransac_threshold_px (5), max_instances_per_reference (6),
 // min_area_px (900), lookalike_iou (0.3), temporal_window_s (1.5), temporal_support_window_s
 // (0.5), temporal_max_corner_error (0.15), require_temporal_support (true), frame_max_features
-// (6000).
+// (6000); propagation: mesh, trajectory, propagate (true), max_pose_gap_ms (70),
+// min_placement_frames (2), plane_inlier_m (0.01), merge_fraction (0.25),
+// conflict_support_ratio (2), occlusion_tolerance_m (0.02), min_outline_area_px (50),
+// min_visible_share (0.5), duplicate_iou (0.3).
 
 #include "absl/status/statusor.h"
 #include "core/roi/roi_detection.h"

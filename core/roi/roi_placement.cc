@@ -218,6 +218,7 @@ absl::Status RoiPlacementOptions::Validate() const {
   A3D_RETURN_IF_ERROR(CheckRange("outline_grid", outline_grid, 2, 256));
   A3D_RETURN_IF_ERROR(CheckRange("occlusion_tolerance_m", occlusion_tolerance_m, 0, 10));
   A3D_RETURN_IF_ERROR(CheckRange("min_outline_area_px", min_outline_area_px, 0, 1e9));
+  A3D_RETURN_IF_ERROR(CheckRange("min_visible_share", min_visible_share, 0, 1));
   A3D_RETURN_IF_ERROR(CheckRange("min_depth_m", min_depth_m, 0, 100));
   if (lift_grid * lift_grid < min_plane_hits) {
     return absl::InvalidArgumentError(absl::StrFormat(
@@ -429,6 +430,8 @@ std::optional<PlacementOutline> RoiPlacementFinder::Impl::Outline(const Camera& 
                              .cwiseMin(Eigen::Vector2d(camera.width - 0.5, camera.height - 0.5)));
   }
   if (visible_px.size() < 3) return std::nullopt;
+  const double visible_share = static_cast<double>(visible_px.size()) / in_image;
+  if (visible_share < options.min_visible_share) return std::nullopt;
   std::vector<cv::Point2f> hull;
   cv::convexHull(ToCv(visible_px), hull, /*clockwise=*/false);
   if (hull.size() < 3 || std::abs(cv::contourArea(hull)) < options.min_outline_area_px) return std::nullopt;
@@ -436,7 +439,7 @@ std::optional<PlacementOutline> RoiPlacementFinder::Impl::Outline(const Camera& 
   outline.roi_id = placement.roi_id;
   outline.part = placement.part;
   for (const cv::Point2f& p : hull) outline.polygon_px.emplace_back(p.x, p.y);
-  outline.visible_share = static_cast<double>(visible_px.size()) / in_image;
+  outline.visible_share = visible_share;
   return outline;
 }
 

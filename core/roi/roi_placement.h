@@ -22,7 +22,7 @@
 //      under the image border's cut) is projected with the camera model; a sample counts
 //      when it is in the image and the ray from the camera reaches it unoccluded; the
 //      outline is the convex hull of the samples that count (as a3d-sim's truth is the hull
-//      of the visible pixels).
+//      of the visible pixels), given at least min_visible_share of them count.
 //
 // Pixel coordinates are the camera's (core/camera: pixel (c, r) spans c +- 0.5, r +- 0.5),
 // the image is [-0.5, width - 0.5] x [-0.5, height - 0.5].
@@ -71,8 +71,13 @@ struct RoiPlacementOptions {
   // A sample is occluded when the ray from the camera hits the mesh more than this much
   // before it.
   double occlusion_tolerance_m = 0.02;
-  // Outlines with a smaller area are not reported.
+  // Outlines with a smaller area are not reported ...
   double min_outline_area_px = 50;
+  // ... nor those of a placement mostly hidden: of its samples in the image, fewer than this
+  // share unoccluded. The hull of a few scattered samples is no outline, and the mesh's
+  // occluders are least reliable at their edges (on `paper`, 95 % of the outlines below a
+  // share of 0.3 were wrong; docs/benchmarks.md).
+  double min_visible_share = 0.5;
   // Samples must be at least this far in front of the camera.
   double min_depth_m = 0.05;
 

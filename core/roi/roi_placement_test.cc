@@ -21,11 +21,12 @@ void AddQuad(TriangleMesh* mesh, const Eigen::Vector3f& a, const Eigen::Vector3f
   mesh->faces.emplace_back(base, base + 2, base + 3);
 }
 
-TriangleMesh Wall(bool with_occluder) {
+// With an occluder: a board at z = 1.5 m covering x < occluder_edge_x.
+TriangleMesh Wall(bool with_occluder, float occluder_edge_x = -0.05f) {
   TriangleMesh mesh;
   const float z = static_cast<float>(kWallZ);
   AddQuad(&mesh, {-5, -5, z}, {5, -5, z}, {5, 5, z}, {-5, 5, z});
-  if (with_occluder) AddQuad(&mesh, {-3, -3, 1.5f}, {0, -3, 1.5f}, {0, 3, 1.5f}, {-3, 3, 1.5f});
+  if (with_occluder) AddQuad(&mesh, {-3, -3, 1.5f}, {occluder_edge_x, -3, 1.5f}, {occluder_edge_x, 3, 1.5f}, {-3, 3, 1.5f});
   return mesh;
 }
 
@@ -132,16 +133,24 @@ TEST(RoiPlacementFinder, OutlinesLeaveOutWhatTheMeshOccludes) {
   }
   const std::vector<RoiPlacement> placements = finder->Placements();
   ASSERT_EQ(placements.size(), 1u);
-  // The same placement seen through a scene where a board at z = 1.5 covers x < 0.
+  // The same placement seen through a scene where a board at z = 1.5 covers x < -0.05: its
+  // shadow on the wall ends at x = -0.067, a third of the way across the package.
   std::unique_ptr<RoiPlacementFinder> occluded = Finder(Wall(true));
   const Rigid3d pose = CameraAt({0, 0, 0});
   const std::vector<PlacementOutline> outlines = occluded->Outlines(TestCamera(), pose, placements);
   ASSERT_EQ(outlines.size(), 1u);
   const std::vector<Eigen::Vector2d> full = ProjectedPackage(pose);
-  // The board's edge x = 0 at z = 1.5 images at column 319.5; the package's right half remains.
-  EXPECT_NEAR(Area(outlines[0].polygon_px) / Area(full), 0.5, 0.1);
-  for (const Eigen::Vector2d& p : outlines[0].polygon_px) EXPECT_GE(p.x(), 319.5 - 1e-3);
-  EXPECT_LT(outlines[0].visible_share, 0.6);
+  EXPECT_NEAR(Area(outlines[0].polygon_px) / Area(full), 2.0 / 3.0, 0.07);
+  const double edge_column = 319.5 + 500 * (-0.05 / 1.5);
+  for (const Eigen::Vector2d& p : outlines[0].polygon_px) EXPECT_GE(p.x(), edge_column - 1e-3);
+  EXPECT_NEAR(outlines[0].visible_share, 2.0 / 3.0, 0.05);
+
+  // A board reaching x = 0.1 hides three quarters: below min_visible_share, no outline.
+  std::unique_ptr<RoiPlacementFinder> mostly_hidden = Finder(Wall(true, 0.1f));
+  EXPECT_TRUE(mostly_hidden->Outlines(TestCamera(), pose, placements).empty());
+  RoiPlacementOptions any_share;
+  any_share.min_visible_share = 0;
+  EXPECT_EQ(Finder(Wall(true, 0.1f), any_share)->Outlines(TestCamera(), pose, placements).size(), 1u);
 }
 
 TEST(RoiPlacementFinder, OutlinesAreCutAtTheImageBorder) {
