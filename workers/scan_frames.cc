@@ -6,10 +6,20 @@
 
 namespace a3d::workers {
 
-FrameSource FrameSourceOf(const RgbdScan& scan) {
-  if (scan.hd && !scan.hd->images.empty())
-    return FrameSource{"hd_rgb", scan.hd->image_list, scan.hd->camera, scan.hd->rgb_from_hd, scan.hd->images};
+namespace {
+
+FrameSource HdSource(const RgbdScan& scan) {
+  return FrameSource{"hd_rgb", scan.hd->image_list, scan.hd->camera, scan.hd->rgb_from_hd, scan.hd->images};
+}
+
+FrameSource RgbSource(const RgbdScan& scan) {
   return FrameSource{"rgb", std::string(kTumRgbListName), scan.camera, Rigid3d::Identity(), scan.rgb};
+}
+
+}  // namespace
+
+FrameSource FrameSourceOf(const RgbdScan& scan) {
+  return scan.hd && !scan.hd->images.empty() ? HdSource(scan) : RgbSource(scan);
 }
 
 absl::StatusOr<FrameSource> ReadFrameSource(const std::filesystem::path& scan_dir, const std::string& source,
@@ -23,8 +33,7 @@ absl::StatusOr<FrameSource> ReadFrameSource(const std::filesystem::path& scan_di
     return absl::FailedPreconditionError(
         "parameter source=hd_rgb, but the scan has no HD stream (camera.json hd_camera + hd_rgb.txt)");
   }
-  if (hd) return FrameSource{"hd_rgb", scan->hd->image_list, scan->hd->camera, scan->hd->rgb_from_hd, scan->hd->images};
-  return FrameSource{"rgb", std::string(kTumRgbListName), scan->camera, Rigid3d::Identity(), scan->rgb};
+  return hd ? HdSource(*scan) : RgbSource(*scan);
 }
 
 std::optional<Rigid3d> WorldFromFrame(const FrameSource& source, const std::vector<TimedPose>& trajectory, size_t index,

@@ -403,7 +403,8 @@ std::optional<PlacementOutline> RoiPlacementFinder::Impl::Outline(const Camera& 
   for (int i = 0; i < n; ++i) {
     for (int j = 0; j < n; ++j) samples.push_back(Bilinear(placement.corners_world, i / (n - 1.0), j / (n - 1.0)));
   }
-  const Plane plane{QuadNormal(placement.corners_world), QuadNormal(placement.corners_world).dot(Centre(placement.corners_world))};
+  const Eigen::Vector3d normal = QuadNormal(placement.corners_world);
+  const Plane plane{normal, normal.dot(Centre(placement.corners_world))};
   const Eigen::Vector3d origin = world_from_camera.translation;
   const Eigen::Matrix3d world_rotation = world_from_camera.rotation.toRotationMatrix();
   for (const cv::Point2f& vertex : cut) {
