@@ -66,18 +66,27 @@ struct Tables {
   int64_t kept_count = 0;
   std::map<std::string, int64_t> rejected_by_reason;
   std::vector<KeptDetection> kept;
+  std::vector<KeptDetection> weak;  // lifted for the placements, not reported
+
+  // Kept detections with fewer inliers than this only help find placements (reason "weak").
+  int min_inliers_alone = 0;
 
   json& Counts(int roi_id) {
     json& counts = per_roi[roi_id];
     if (counts.is_null())
-      counts = {{"detections", 0}, {"polygon", 0}, {"lookalike", 0}, {"temporal", 0}, {"propagated", 0}};
+      counts = {{"detections", 0}, {"polygon", 0}, {"lookalike", 0}, {"temporal", 0}, {"weak", 0}, {"propagated", 0}};
     return counts;
   }
 
   void Add(const roi::FrameDetections& frame) {
     for (const roi::RoiDetection& d : frame.detections) {
       json& counts = Counts(d.roi_id);
-      if (d.rejection == roi::RejectionReason::kNone) {
+      if (d.rejection == roi::RejectionReason::kNone && d.inliers < min_inliers_alone) {
+        weak.push_back({frame.frame_index, d.roi_id, d.part, d.score, d.polygon_px, OuterCornersInFrame(d)});
+        absl::StrAppend(&rejected, Row(frame, d), ",weak\n");
+        counts["weak"] = counts["weak"].get<int64_t>() + 1;
+        ++rejected_by_reason["weak"];
+      } else if (d.rejection == roi::RejectionReason::kNone) {
         kept_rows[frame.frame_index].push_back(absl::StrCat(Row(frame, d), ",detected"));
         kept.push_back({frame.frame_index, d.roi_id, d.part, d.score, d.polygon_px, OuterCornersInFrame(d)});
         counts["detections"] = counts["detections"].get<int64_t>() + 1;
@@ -136,7 +145,11 @@ absl::StatusOr<Propagation> Propagate(const StageContext& context, const DetectR
   A3D_ASSIGN_OR_RETURN(std::unique_ptr<roi::RoiPlacementFinder> finder,
                        roi::RoiPlacementFinder::Create(mesh, parameters.placement));
   out.ran = true;
-  for (const KeptDetection& d : tables->kept) {
+  std::vector<const KeptDetection*> to_lift;
+  for (const KeptDetection& d : tables->kept) to_lift.push_back(&d);
+  for (const KeptDetection& d : tables->weak) to_lift.push_back(&d);
+  for (const KeptDetection* lifted : to_lift) {
+    const KeptDetection& d = *lifted;
     const std::optional<Rigid3d> pose =
         WorldFromFrame(source, trajectory, static_cast<size_t>(d.frame_index), parameters.max_pose_gap_ns);
     if (!pose || !d.corners_px) {
@@ -227,7 +240,7 @@ absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const json& p) {
           "min_area_px", "lookalike_iou", "temporal_window_s", "temporal_support_window_s", "temporal_max_corner_error", "require_temporal_support",
           "frame_max_features", "mesh", "trajectory", "propagate", "max_pose_gap_ms", "min_placement_frames",
           "plane_inlier_m", "merge_fraction", "conflict_support_ratio", "occlusion_tolerance_m", "min_outline_area_px",
-          "min_visible_share", "duplicate_iou", "scan_id"}));
+          "min_visible_share", "duplicate_iou", "min_inliers_placed", "scan_id"}));
   DetectRoisParameters out;
   roi::RoiDetectorOptions& o = out.detector;
   A3D_ASSIGN_OR_RETURN(out.definitions, StringParameter(p, "definitions", ""));
@@ -265,6 +278,8 @@ absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const json& p) {
   A3D_ASSIGN_OR_RETURN(q.min_visible_share, DoubleParameterIn(p, "min_visible_share", q.min_visible_share, 0, 1));
   A3D_RETURN_IF_ERROR(q.Validate());
   A3D_ASSIGN_OR_RETURN(out.duplicate_iou, DoubleParameterIn(p, "duplicate_iou", out.duplicate_iou, 0, 1));
+  A3D_ASSIGN_OR_RETURN(out.min_inliers_placed,
+                       IntParameterIn(p, "min_inliers_placed", out.min_inliers_placed, 4, 10000));
   return out;
 }
 
@@ -288,8 +303,18 @@ absl::StatusOr<StageResult> RunDetectRois(const StageContext& context) {
   A3D_ASSIGN_OR_RETURN(const RgbdScan scan, ReadScan(context.input_dir));
   const FrameSource video = FrameSourceOf(scan);
   if (video.frames.empty()) return absl::InvalidArgumentError(absl::StrCat(context.input_dir.string(), ": the scan has no frames"));
+  // With propagation ahead, candidates with fewer inliers are searched too: they are not
+  // reported, but two of them agreeing in 3D make a placement (docs/rois.md).
+  const bool will_propagate = parameters.propagate && FindStageInput(context, "mesh", parameters.mesh) &&
+                              FindStageInput(context, "trajectory", parameters.trajectory);
+  roi::RoiDetectorOptions detector_options = parameters.detector;
+  Tables tables;
+  if (will_propagate && parameters.min_inliers_placed < detector_options.min_inliers) {
+    tables.min_inliers_alone = detector_options.min_inliers;
+    detector_options.min_inliers = parameters.min_inliers_placed;
+  }
   A3D_ASSIGN_OR_RETURN(std::unique_ptr<roi::RoiDetector> detector,
-                       roi::RoiDetector::Create(std::move(references), parameters.detector));
+                       roi::RoiDetector::Create(std::move(references), detector_options));
   const double setup_s = SecondsSince(start);
 
   // Frames are detected in order and decided by the temporal filter as soon as every frame
@@ -298,7 +323,6 @@ absl::StatusOr<StageResult> RunDetectRois(const StageContext& context) {
   const int64_t window_ns = static_cast<int64_t>(std::llround(parameters.detector.temporal_window_s * 1e9));
   std::vector<roi::FrameDetections> buffer;
   size_t decided = 0;  // buffer[0, decided) are decided
-  Tables tables;
   int64_t frames_done = 0;
   auto decide_and_release = [&](int64_t newest_ns, bool flush) {
     size_t end = decided;

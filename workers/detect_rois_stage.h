@@ -8,7 +8,8 @@
 //   detections.csv  frame_index,timestamp_ns,roi_id,part,score,inliers,polygon_px,source: the
 //                   kept detections (source "detected") and the placements' outlines in the
 //                   frames (source "propagated"); a3d-eval's roi2d/detections.csv
-//   rejected.csv    the detector's dropped candidates, plus reason (polygon, lookalike, temporal)
+//   rejected.csv    the detector's dropped candidates, plus reason (polygon, lookalike, temporal,
+//                   weak: fewer than min_inliers inliers, used only to find placements)
 //   placements.json with propagation: each placement's 3D corners, frames, detections, score
 //   report.json     frames, seconds, fps, detections, propagation, rejections per ROI and reason
 // and returns them as outputs "detections", "rejected", "placements" and "summary".
@@ -24,7 +25,7 @@
 // (6000); propagation: mesh, trajectory, propagate (true), max_pose_gap_ms (70),
 // min_placement_frames (2), plane_inlier_m (0.01), merge_fraction (0.25),
 // conflict_support_ratio (2), occlusion_tolerance_m (0.02), min_outline_area_px (50),
-// min_visible_share (0.5), duplicate_iou (0.3).
+// min_visible_share (0.5), duplicate_iou (0.3), min_inliers_placed (6).
 
 #include "absl/status/statusor.h"
 #include "core/roi/roi_detection.h"
@@ -46,6 +47,10 @@ struct DetectRoisParameters {
   // A placement's outline is not added to a frame where a detection of its ROI overlaps it
   // by more than this IoU (the detection is kept instead).
   double duplicate_iou = 0.3;
+  // With propagation, detections with at least this many inliers (and fewer than
+  // detector.min_inliers) are searched for and lifted, but reported only through the
+  // placements they help make (rejected.csv reason "weak" for the detection itself).
+  int min_inliers_placed = 6;
 };
 
 absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const nlohmann::json& parameters);

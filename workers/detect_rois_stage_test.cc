@@ -175,6 +175,39 @@ TEST_F(DetectRoisPropagationTest, ThePlacementCarriesDetectionsToTheFramesNotSea
   }
 }
 
+// Detections below min_inliers are not reported themselves; with propagation they are
+// searched for (down to min_inliers_placed) and two agreeing in 3D make a placement, whose
+// outlines are reported. min_inliers is set beyond any detection here (the reference has
+// 237 SIFT features, a view of it matches far fewer), so all are weak.
+TEST_F(DetectRoisPropagationTest, WeakDetectionsAreReportedOnlyThroughTheirPlacement) {
+  nlohmann::json parameters = {{"definitions", (dir_ / "roi_definitions.json").string()},
+                               {"mesh", (dir_ / "wall.ply").string()},
+                               {"trajectory", (dir_ / "trajectory.txt").string()},
+                               {"frame_stride", 2},
+                               {"min_inliers", 230}};
+  const absl::StatusOr<StageResult> result = RunDetectRois(Context(parameters));
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ(result->summary["detections"], 0) << result->summary.dump(2);
+  EXPECT_EQ(result->summary["rejected"]["weak"], 3) << result->summary.dump(2);
+  EXPECT_EQ(result->summary["propagation"]["placements"], 1) << result->summary.dump(2);
+  absl::StatusOr<std::vector<RoiPolygon>> rows = ReadRoiPolygonsCsv(dir_ / "out" / "detections.csv");
+  ASSERT_TRUE(rows.ok()) << rows.status();
+  ASSERT_EQ(rows->size(), 6u) << "the placement's outline in every frame, the searched ones too";
+  for (const RoiPolygon& row : *rows) {
+    EXPECT_GT(roi::ConvexPolygonIou(row.polygon_px, TrueOutline(poses_[row.frame_index])), 0.97)
+        << "frame " << row.frame_index;
+  }
+
+  // Without the mesh nothing is weak: the detector keeps min_inliers, and finds nothing.
+  fs::remove_all(dir_ / "out");
+  fs::create_directories(dir_ / "out");
+  parameters.erase("mesh");
+  const absl::StatusOr<StageResult> alone = RunDetectRois(Context(parameters));
+  ASSERT_TRUE(alone.ok()) << alone.status();
+  EXPECT_EQ(alone->summary["detections"], 0);
+  EXPECT_FALSE(alone->summary["rejected"].contains("weak")) << alone->summary.dump(2);
+}
+
 TEST_F(DetectRoisPropagationTest, WithoutAMeshItDetectsOnlyAndSaysWhatPropagationNeeds) {
   const absl::StatusOr<StageResult> result =
       RunDetectRois(Context({{"definitions", (dir_ / "roi_definitions.json").string()}, {"frame_stride", 2}}));
