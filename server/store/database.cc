@@ -2,6 +2,8 @@
 
 #include <sqlite3.h>
 
+#include <chrono>
+#include <thread>
 #include <utility>
 
 #include "absl/strings/str_cat.h"
@@ -9,6 +11,9 @@
 
 namespace a3d::server {
 namespace {
+
+// How often a connection retries the switch to WAL while another holds the lock.
+constexpr std::chrono::milliseconds kWalSwitchRetryInterval(2);
 
 // Long SQL (a whole migration) is cut so error messages stay readable.
 std::string SqlForMessage(std::string_view sql) {
@@ -204,9 +209,22 @@ absl::Status Database::Configure(const Options& options) {
   sqlite3_extended_result_codes(db_, 1);
   // Before anything that may take a lock: another process may be mid-write.
   sqlite3_busy_timeout(db_, static_cast<int>(options.busy_timeout.count()));
-  A3D_ASSIGN_OR_RETURN(Statement wal, Prepare("PRAGMA journal_mode=WAL"));
-  A3D_ASSIGN_OR_RETURN(const bool has_row, wal.Step());
-  const std::string mode = has_row ? wal.ColumnText(0) : "";
+  // SQLite does not call the busy handler for the lock the switch to WAL takes (two
+  // connections switching at once would deadlock), so a concurrent opener may get
+  // SQLITE_BUSY at once: retry until busy_timeout, as the busy handler would.
+  auto switch_to_wal = [&]() -> absl::StatusOr<std::string> {
+    A3D_ASSIGN_OR_RETURN(Statement wal, Prepare("PRAGMA journal_mode=WAL"));
+    A3D_ASSIGN_OR_RETURN(const bool has_row, wal.Step());
+    return has_row ? wal.ColumnText(0) : std::string();
+  };
+  const auto deadline = std::chrono::steady_clock::now() + options.busy_timeout;
+  absl::StatusOr<std::string> switched = switch_to_wal();
+  while (!switched.ok() && switched.status().code() == absl::StatusCode::kUnavailable &&
+         std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(kWalSwitchRetryInterval);
+    switched = switch_to_wal();
+  }
+  A3D_ASSIGN_OR_RETURN(const std::string mode, std::move(switched));
   if (mode != "wal" && file_ != ":memory:") {
     return absl::FailedPreconditionError(absl::StrCat(
         "cannot switch to WAL journal mode (sqlite reports '", mode,
