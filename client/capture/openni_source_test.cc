@@ -137,11 +137,14 @@ TEST(OpenNiSource, OniPlaybackOfARecordedFileEndsWithoutHanging) {
       streams[ready]->readFrame(&frame);
     }
     recorder.stop();
-    recorder.destroy();
     depth.stop();
     colour.stop();
     // The DummyDevice driver does not join its frame thread on stop (see openni_source.cc).
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    // Only now: destroying the recorder while the streams still deliver frames deadlocks
+    // OpenNI2 (the destroy and a frame callback take the recorder's and the stream's locks
+    // in opposite orders; seen once in ctest, hung for 10 minutes).
+    recorder.destroy();
   }
   device.close();
   ASSERT_GT(fs::file_size(oni), 0u);
