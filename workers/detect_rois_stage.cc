@@ -41,6 +41,8 @@ struct KeptDetection {
   double score = 0;
   std::vector<Eigen::Vector2d> polygon_px;
   std::optional<std::array<Eigen::Vector2d, 4>> corners_px;  // the reference's outer corners, unclipped
+  std::string row;            // its detections.csv row, without the source column
+  bool contradicted = false;  // its placement lost a look-alike conflict in 3D
 };
 
 // The reference's outer corners through the detection's homography (nullopt when one maps
@@ -60,7 +62,7 @@ std::optional<std::array<Eigen::Vector2d, 4>> OuterCornersInFrame(const roi::Roi
 }
 
 struct Tables {
-  std::map<int64_t, std::vector<std::string>> kept_rows;  // frame -> rows (without source)
+  std::map<int64_t, std::vector<std::string>> propagated_rows;  // frame -> rows
   std::string rejected = "frame_index,timestamp_ns,roi_id,part,score,inliers,polygon_px,reason\n";
   std::map<int, json> per_roi;  // roi id -> counts
   int64_t kept_count = 0;
@@ -74,21 +76,34 @@ struct Tables {
   json& Counts(int roi_id) {
     json& counts = per_roi[roi_id];
     if (counts.is_null())
-      counts = {{"detections", 0}, {"polygon", 0}, {"lookalike", 0}, {"temporal", 0}, {"weak", 0}, {"propagated", 0}};
+      counts = {{"detections", 0}, {"polygon", 0},      {"lookalike", 0}, {"lookalike_3d", 0},
+                {"temporal", 0},   {"weak", 0},         {"propagated", 0}};
     return counts;
+  }
+
+  // The kept detections marked contradicted move to the rejected ones ("lookalike_3d").
+  void DropContradicted() {
+    for (const KeptDetection& d : kept) {
+      if (!d.contradicted) continue;
+      absl::StrAppend(&rejected, d.row, ",lookalike_3d\n");
+      json& counts = Counts(d.roi_id);
+      counts["detections"] = counts["detections"].get<int64_t>() - 1;
+      counts["lookalike_3d"] = counts["lookalike_3d"].get<int64_t>() + 1;
+      ++rejected_by_reason["lookalike_3d"];
+      --kept_count;
+    }
   }
 
   void Add(const roi::FrameDetections& frame) {
     for (const roi::RoiDetection& d : frame.detections) {
       json& counts = Counts(d.roi_id);
       if (d.rejection == roi::RejectionReason::kNone && d.inliers < min_inliers_alone) {
-        weak.push_back({frame.frame_index, d.roi_id, d.part, d.score, d.polygon_px, OuterCornersInFrame(d)});
+        weak.push_back({frame.frame_index, d.roi_id, d.part, d.score, d.polygon_px, OuterCornersInFrame(d), Row(frame, d)});
         absl::StrAppend(&rejected, Row(frame, d), ",weak\n");
         counts["weak"] = counts["weak"].get<int64_t>() + 1;
         ++rejected_by_reason["weak"];
       } else if (d.rejection == roi::RejectionReason::kNone) {
-        kept_rows[frame.frame_index].push_back(absl::StrCat(Row(frame, d), ",detected"));
-        kept.push_back({frame.frame_index, d.roi_id, d.part, d.score, d.polygon_px, OuterCornersInFrame(d)});
+        kept.push_back({frame.frame_index, d.roi_id, d.part, d.score, d.polygon_px, OuterCornersInFrame(d), Row(frame, d)});
         counts["detections"] = counts["detections"].get<int64_t>() + 1;
         ++kept_count;
       } else {
@@ -145,24 +160,30 @@ absl::StatusOr<Propagation> Propagate(const StageContext& context, const DetectR
   A3D_ASSIGN_OR_RETURN(std::unique_ptr<roi::RoiPlacementFinder> finder,
                        roi::RoiPlacementFinder::Create(mesh, parameters.placement));
   out.ran = true;
-  std::vector<const KeptDetection*> to_lift;
-  for (const KeptDetection& d : tables->kept) to_lift.push_back(&d);
-  for (const KeptDetection& d : tables->weak) to_lift.push_back(&d);
-  for (const KeptDetection* lifted : to_lift) {
-    const KeptDetection& d = *lifted;
+  std::vector<KeptDetection*> lifted;  // by the finder's detection number
+  std::vector<KeptDetection*> to_lift;
+  for (KeptDetection& d : tables->kept) to_lift.push_back(&d);
+  for (KeptDetection& d : tables->weak) to_lift.push_back(&d);
+  for (KeptDetection* d : to_lift) {
     const std::optional<Rigid3d> pose =
-        WorldFromFrame(source, trajectory, static_cast<size_t>(d.frame_index), parameters.max_pose_gap_ns);
-    if (!pose || !d.corners_px) {
+        WorldFromFrame(source, trajectory, static_cast<size_t>(d->frame_index), parameters.max_pose_gap_ns);
+    if (!pose || !d->corners_px) {
       ++out.detections_without_pose;
       continue;
     }
-    A3D_RETURN_IF_ERROR(finder->AddDetection(source.camera, *pose, {d.roi_id, d.part, d.frame_index, d.score, *d.corners_px})
-                            .status());
+    A3D_RETURN_IF_ERROR(
+        finder->AddDetection(source.camera, *pose, {d->roi_id, d->part, d->frame_index, d->score, *d->corners_px})
+            .status());
+    lifted.push_back(d);
   }
   out.placements = finder->Placements();
+  for (const int64_t id : finder->ContradictedDetections()) lifted[id]->contradicted = true;
+  tables->DropContradicted();
 
   std::map<int64_t, std::vector<const KeptDetection*>> detections_by_frame;
-  for (const KeptDetection& d : tables->kept) detections_by_frame[d.frame_index].push_back(&d);
+  for (const KeptDetection& d : tables->kept) {
+    if (!d.contradicted) detections_by_frame[d.frame_index].push_back(&d);
+  }
   for (size_t i = 0; i < source.frames.size() && !out.placements.empty(); ++i) {
     if (i % 50 == 0) {
       A3D_RETURN_IF_ERROR(context.progress.CheckCancelled("detect-rois"));
@@ -181,7 +202,7 @@ absl::StatusOr<Propagation> Propagate(const StageContext& context, const DetectR
         continue;
       }
       const roi::RoiPlacement& placement = out.placements[outline.placement];
-      tables->kept_rows[frame_index].push_back(absl::StrFormat(
+      tables->propagated_rows[frame_index].push_back(absl::StrFormat(
           "%d,%d,%d,%d,%.4f,%d,\"%s\",propagated", frame_index, source.frames[i].timestamp_ns, outline.roi_id,
           outline.part, placement.score * outline.visible_share, 0, PolygonText(outline.polygon_px)));
       json& counts = tables->Counts(outline.roi_id);
@@ -218,15 +239,25 @@ json PropagationJson(const Propagation& p) {
           {"clusters", s.clusters},
           {"dropped_few_frames", s.dropped_few_frames},
           {"dropped_conflict", s.dropped_conflict},
+          {"detections_contradicted", s.contradicted_detections},
           {"frames_with_pose", p.frames_with_pose},
           {"outlines_added", p.outlines},
           {"outlines_covered_by_a_detection", p.duplicates},
           {"seconds", p.seconds}};
 }
 
+// Per frame, its detections, then its placements' outlines.
 std::string DetectionsCsv(const Tables& tables) {
+  std::map<int64_t, std::vector<std::string>> rows_by_frame;
+  for (const KeptDetection& d : tables.kept) {
+    if (!d.contradicted) rows_by_frame[d.frame_index].push_back(absl::StrCat(d.row, ",detected"));
+  }
+  for (const auto& [frame, rows] : tables.propagated_rows) {
+    std::vector<std::string>& out = rows_by_frame[frame];
+    out.insert(out.end(), rows.begin(), rows.end());
+  }
   std::string csv = kDetectionsHeader;
-  for (const auto& [frame, rows] : tables.kept_rows) {
+  for (const auto& [frame, rows] : rows_by_frame) {
     for (const std::string& row : rows) absl::StrAppend(&csv, row, "\n");
   }
   return csv;

@@ -137,6 +137,7 @@ double Median(std::vector<double> values) {
 }
 
 struct LiftedQuad {
+  int64_t detection = 0;  // AddDetection's count
   int roi_id = 0;
   int part = 0;
   int64_t frame_index = 0;
@@ -150,6 +151,12 @@ struct Cluster {
   std::array<Eigen::Vector3d, 4> mean_corners;
   std::vector<const LiftedQuad*> members;
 };
+
+std::vector<int64_t> DetectionsOf(const Cluster& cluster) {
+  std::vector<int64_t> ids;
+  for (const LiftedQuad* quad : cluster.members) ids.push_back(quad->detection);
+  return ids;
+}
 
 RoiPlacement PlacementOf(const Cluster& cluster) {
   RoiPlacement placement;
@@ -263,11 +270,13 @@ struct RoiPlacementFinder::Impl {
   std::unique_ptr<RaycastScene> scene;
   std::vector<LiftedQuad> lifted;
   PlacementStats stats;
+  std::vector<int64_t> contradicted;  // detections of placements that lost a look-alike conflict
 
   std::optional<std::array<Eigen::Vector3d, 4>> Lift(const Camera& camera, const Rigid3d& world_from_camera,
                                                      const DetectedQuad& detection);
   std::vector<Cluster> ClusterLifted() const;
-  void DropConflicts(std::vector<RoiPlacement>* placements);
+  // `detections[i]`: the detections of placements[i]; both are filtered together.
+  void DropConflicts(std::vector<RoiPlacement>* placements, std::vector<std::vector<int64_t>>* detections);
   std::optional<PlacementOutline> Outline(const Camera& camera, const Rigid3d& world_from_camera,
                                           const Rigid3d& camera_from_world, const RoiPlacement& placement) const;
 };
@@ -350,33 +359,39 @@ std::vector<Cluster> RoiPlacementFinder::Impl::ClusterLifted() const {
 // Placements at one place: of one ROI part, the better supported stays (a duplicate the
 // greedy clustering split); of different ROIs, the one with conflict_support_ratio times
 // the other's frames, else neither (undecidable look-alikes).
-void RoiPlacementFinder::Impl::DropConflicts(std::vector<RoiPlacement>* placements) {
-  std::vector<bool> drop(placements->size(), false);
+void RoiPlacementFinder::Impl::DropConflicts(std::vector<RoiPlacement>* placements,
+                                             std::vector<std::vector<int64_t>>* detections) {
+  std::vector<bool> duplicate(placements->size(), false), lost(placements->size(), false);
   for (size_t a = 0; a < placements->size(); ++a) {
     for (size_t b = a + 1; b < placements->size(); ++b) {
       const RoiPlacement& pa = (*placements)[a];
       const RoiPlacement& pb = (*placements)[b];
       if (!SamePlace(pa, pb)) continue;
       if (pa.roi_id == pb.roi_id && pa.part == pb.part) {
-        drop[pa.frames >= pb.frames ? b : a] = true;
+        duplicate[pa.frames >= pb.frames ? b : a] = true;
         continue;
       }
       if (pa.roi_id == pb.roi_id) continue;  // two parts of one ROI may touch
       const bool a_wins = pa.frames >= options.conflict_support_ratio * pb.frames;
       const bool b_wins = pb.frames >= options.conflict_support_ratio * pa.frames;
-      if (!b_wins) drop[b] = true;
-      if (!a_wins) drop[a] = true;
+      if (!b_wins) lost[b] = true;
+      if (!a_wins) lost[a] = true;
     }
   }
   std::vector<RoiPlacement> kept;
+  std::vector<std::vector<int64_t>> kept_detections;
   for (size_t i = 0; i < placements->size(); ++i) {
-    if (drop[i]) {
+    if (lost[i]) contradicted.insert(contradicted.end(), (*detections)[i].begin(), (*detections)[i].end());
+    if (duplicate[i] || lost[i]) {
       ++stats.dropped_conflict;
     } else {
       kept.push_back((*placements)[i]);
+      kept_detections.push_back(std::move((*detections)[i]));
     }
   }
+  std::sort(contradicted.begin(), contradicted.end());
   *placements = std::move(kept);
+  *detections = std::move(kept_detections);
 }
 
 std::optional<PlacementOutline> RoiPlacementFinder::Impl::Outline(const Camera& camera, const Rigid3d& world_from_camera,
@@ -473,31 +488,43 @@ absl::StatusOr<bool> RoiPlacementFinder::AddDetection(const Camera& camera, cons
   const std::optional<std::array<Eigen::Vector3d, 4>> corners = impl_->Lift(camera, world_from_camera, detection);
   if (!corners) return false;
   ++impl_->stats.lifted;
-  impl_->lifted.push_back({detection.roi_id, detection.part, detection.frame_index, detection.score, *corners});
+  impl_->lifted.push_back(
+      {impl_->stats.detections - 1, detection.roi_id, detection.part, detection.frame_index, detection.score, *corners});
   return true;
 }
 
 std::vector<RoiPlacement> RoiPlacementFinder::Placements() {
   PlacementStats& stats = impl_->stats;
   stats.clusters = stats.placements = stats.dropped_few_frames = stats.dropped_conflict = 0;
+  impl_->contradicted.clear();
   const std::vector<Cluster> clusters = impl_->ClusterLifted();
   stats.clusters = static_cast<int64_t>(clusters.size());
-  std::vector<RoiPlacement> placements;
+  std::vector<std::pair<RoiPlacement, std::vector<int64_t>>> found;
   for (const Cluster& cluster : clusters) {
     RoiPlacement placement = PlacementOf(cluster);
     if (placement.frames < impl_->options.min_frames) {
       ++stats.dropped_few_frames;
       continue;
     }
-    placements.push_back(std::move(placement));
+    found.emplace_back(std::move(placement), DetectionsOf(cluster));
   }
-  std::stable_sort(placements.begin(), placements.end(), [](const RoiPlacement& a, const RoiPlacement& b) {
-    return std::make_tuple(a.roi_id, a.part, -a.frames) < std::make_tuple(b.roi_id, b.part, -b.frames);
+  std::stable_sort(found.begin(), found.end(), [](const auto& a, const auto& b) {
+    return std::make_tuple(a.first.roi_id, a.first.part, -a.first.frames) <
+           std::make_tuple(b.first.roi_id, b.first.part, -b.first.frames);
   });
-  impl_->DropConflicts(&placements);
+  std::vector<RoiPlacement> placements;
+  std::vector<std::vector<int64_t>> detections;
+  for (auto& [placement, ids] : found) {
+    placements.push_back(std::move(placement));
+    detections.push_back(std::move(ids));
+  }
+  impl_->DropConflicts(&placements, &detections);
   stats.placements = static_cast<int64_t>(placements.size());
+  stats.contradicted_detections = static_cast<int64_t>(impl_->contradicted.size());
   return placements;
 }
+
+const std::vector<int64_t>& RoiPlacementFinder::ContradictedDetections() const { return impl_->contradicted; }
 
 std::vector<PlacementOutline> RoiPlacementFinder::Outlines(const Camera& camera, const Rigid3d& world_from_camera,
                                                            const std::vector<RoiPlacement>& placements) const {

@@ -123,7 +123,8 @@ struct PlacementStats {
   int64_t clusters = 0;
   int64_t placements = 0;
   int64_t dropped_few_frames = 0;
-  int64_t dropped_conflict = 0;  // another ROI's placement at the same place
+  int64_t dropped_conflict = 0;  // another ROI's placement at the same place, or a duplicate
+  int64_t contradicted_detections = 0;  // ContradictedDetections().size()
 };
 
 class RoiPlacementFinder {
@@ -141,6 +142,12 @@ class RoiPlacementFinder {
 
   // The placements of the detections so far, by ROI id, part, then most frames first.
   std::vector<RoiPlacement> Placements();
+
+  // After Placements(): the detections (numbered from 0 in the order AddDetection was
+  // called, lifted or not) whose placement lost to, or could not be told from, another
+  // ROI's placement at the same place. Each looked right in its frame, but the frames
+  // together say otherwise: detect-rois drops them (reason "lookalike_3d").
+  const std::vector<int64_t>& ContradictedDetections() const;
 
   // The outlines of `placements` visible in the view (occluded by the mesh, cut by the
   // image border), in the order of `placements`.

@@ -189,6 +189,7 @@ TEST(RoiPlacementFinder, ASingleFrameMakesNoPlacement) {
 
 TEST(RoiPlacementFinder, LookAlikesAtOnePlaceNeedAClearMajority) {
   const TriangleMesh mesh = Wall(false);
+  std::vector<int64_t> contradicted;
   auto run = [&](int frames_of_roi_1, int frames_of_roi_2) {
     std::unique_ptr<RoiPlacementFinder> finder = Finder(mesh);
     int64_t frame = 0;
@@ -196,13 +197,17 @@ TEST(RoiPlacementFinder, LookAlikesAtOnePlaceNeedAClearMajority) {
       const Rigid3d pose = CameraAt({-0.3 + 0.05 * i, 0, 0});
       EXPECT_TRUE(*finder->AddDetection(TestCamera(), pose, DetectionFrom(pose, i < frames_of_roi_1 ? 1 : 2, frame++)));
     }
-    return finder->Placements();
+    std::vector<RoiPlacement> placements = finder->Placements();
+    contradicted = finder->ContradictedDetections();
+    return placements;
   };
   const std::vector<RoiPlacement> clear = run(6, 2);
   ASSERT_EQ(clear.size(), 1u);
   EXPECT_EQ(clear[0].roi_id, 1);
   EXPECT_EQ(clear[0].frames, 6);
+  EXPECT_EQ(contradicted, (std::vector<int64_t>{6, 7})) << "the two detections of ROI 2";
   EXPECT_TRUE(run(3, 2).empty());  // undecidable: neither
+  EXPECT_EQ(contradicted, (std::vector<int64_t>{0, 1, 2, 3, 4}));
 }
 
 TEST(RoiPlacementFinder, PlacementsOfOneRoiAtTwoPlacesStaySeparate) {
@@ -220,6 +225,7 @@ TEST(RoiPlacementFinder, PlacementsOfOneRoiAtTwoPlacesStaySeparate) {
   EXPECT_EQ(placements[0].frames, 2);
   EXPECT_EQ(placements[1].frames, 2);
   EXPECT_NEAR(std::abs(placements[0].corners_world[0].x() - placements[1].corners_world[0].x()), 0.5, 1e-3);
+  EXPECT_TRUE(finder->ContradictedDetections().empty());
 }
 
 TEST(RoiPlacementFinder, DetectionsWhereTheMeshIsMissingAreNotLifted) {
