@@ -9,7 +9,8 @@
 //                   kept detections (source "detected") and the placements' outlines in the
 //                   frames (source "propagated"); a3d-eval's roi2d/detections.csv
 //   rejected.csv    the detector's dropped candidates, plus reason (polygon, lookalike, temporal,
-//                   weak: fewer than min_inliers inliers, used only to find placements)
+//                   weak: fewer than min_inliers inliers, used only to find placements;
+//                   lookalike_3d: its placement lost to a look-alike's at the same place)
 //   placements.json with propagation: each placement's 3D corners, frames, detections, score
 //   report.json     frames, seconds, fps, detections, propagation, rejections per ROI and reason
 // and returns them as outputs "detections", "rejected", "placements" and "summary".

@@ -17,7 +17,8 @@
 //      their corners. A placement needs detections in min_frames frames, so one wrong
 //      detection makes none; two placements of different ROIs at one place (look-alikes
 //      both accepted somewhere) keep the one with conflict_support_ratio times the frames,
-//      or neither when none has;
+//      or neither when none has, and the losers' detections are named
+//      (ContradictedDetections);
 //   3. outlines: in each view, a grid of samples on each placement's quad (and the points
 //      under the image border's cut) is projected with the camera model; a sample counts
 //      when it is in the image and the ray from the camera reaches it unoccluded; the
