@@ -119,8 +119,12 @@ class CommandLine {
     const std::vector<std::string> unknown = command->remaining();
     if (command == &app_ && !unknown.empty()) {
       const bool option = unknown.front().rfind('-', 0) == 0;
-      *io_.err << "a3d: error: unknown " << (option ? "option" : "command") << " '" << unknown.front()
-               << "'\n  (a3d --help lists the commands and options)\n";
+      *io_.err << "a3d: error: unknown " << (option ? "option" : "command") << " '" << unknown.front() << "'\n";
+      if (unknown.front() == "roi") {  // the retired `a3d roi add|list` (docs/api.md)
+        *io_.err << "  (a3d roi was removed; define ROIs with: a3d roi-definitions upload --study ID FILE.json)\n";
+      } else {
+        *io_.err << "  (a3d --help lists the commands and options)\n";
+      }
     } else if (needs_verb) {
       *io_.err << name << ": which one? (a verb is required)\n\n" << command->help(command->get_parent()->get_name());
     } else {
@@ -268,23 +272,6 @@ class CommandLine {
     CLI::App* list = Verb(participant, "list", "List a study's participants",
                           [this](const CommandContext& ctx) { return ParticipantList(ctx, study_id_); });
     AddStudy(list);
-
-    CLI::App* roi = Noun("roi", "Define and list regions of interest");
-    CLI::App* roi_add = Verb(roi, "add", "Define an ROI from reference images and/or polygons drawn on images (uploads the images)",
-                             [this](const CommandContext& ctx) {
-                               roi_.study_id = study_id_;
-                               roi_.images.assign(images_.begin(), images_.end());
-                               return RoiAdd(ctx, roi_);
-                             });
-    AddStudy(roi_add);
-    AddPositional(roi_add, "NAME", roi_.name, "ROI name, unique in the study, e.g. cereal_a");
-    roi_add->add_option("--category", roi_.category, "e.g. product, sign")->type_name("C");
-    roi_add->add_option("--image", images_, "Reference image of the object (repeatable)")
-        ->allow_extra_args(false)->type_name("FILE");
-    roi_add->add_option("--polygon", roi_.polygons, "Polygon on an image, in its pixels (repeatable)")
-        ->allow_extra_args(false)->type_name("IMAGEFILE:x0,y0,x1,y1,...");
-    CLI::App* roi_list = Verb(roi, "list", "List a study's ROIs", [this](const CommandContext& ctx) { return RoiList(ctx, study_id_); });
-    AddStudy(roi_list);
 
     CLI::App* model = Noun("model", "List a study's 3D models");
     CLI::App* model_list = Verb(model, "list", "List a study's models (built from scans by build_model jobs)",
@@ -544,9 +531,7 @@ class CommandLine {
   std::string path_;
   std::string sha256_;
   std::string out_;
-  std::vector<std::string> images_;
   TokenCreateArgs token_;
-  RoiAddArgs roi_;
   ModelRoisReplaceArgs model_rois_;
   int64_t scan_id_ = 0;
   bool all_ = false;

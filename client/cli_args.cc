@@ -2,13 +2,9 @@
 
 #include <google/protobuf/util/json_util.h>
 
-#include <cmath>
-
 #include "absl/strings/cord.h"
-#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
-#include "absl/strings/str_split.h"
 #include "core/util/status.h"
 
 namespace a3d::client {
@@ -26,31 +22,6 @@ absl::Status UsageError(std::string_view message) {
 }
 
 bool IsUsageError(const absl::Status& status) { return status.GetPayload(kUsagePayloadUrl).has_value(); }
-
-absl::StatusOr<PolygonArg> ParsePolygonArg(std::string_view text) {
-  const std::string where = absl::StrCat("--polygon '", ToAbsl(text), "'");
-  const size_t colon = text.rfind(':');
-  if (colon == std::string_view::npos || colon == 0) {
-    return UsageError(absl::StrCat(where, ": want IMAGEFILE:x0,y0,x1,y1,x2,y2,... (pixels of that image)"));
-  }
-  PolygonArg polygon;
-  polygon.image_file = std::string(text.substr(0, colon));
-  const std::vector<std::string> numbers = absl::StrSplit(ToAbsl(text.substr(colon + 1)), ',');
-  for (size_t i = 0; i < numbers.size(); ++i) {
-    double value = 0.0;
-    if (!absl::SimpleAtod(numbers[i], &value) || !std::isfinite(value)) {
-      return UsageError(absl::StrCat(where, ": coordinate ", i + 1, " ('", numbers[i], "') is not a finite number"));
-    }
-    polygon.xy_px.push_back(value);
-  }
-  if (polygon.xy_px.size() % 2 != 0) {
-    return UsageError(absl::StrCat(where, ": ", polygon.xy_px.size(), " coordinates; want x,y pairs"));
-  }
-  if (polygon.xy_px.size() < 6) {
-    return UsageError(absl::StrCat(where, ": ", polygon.xy_px.size() / 2, " point(s); a polygon needs at least 3"));
-  }
-  return polygon;
-}
 
 absl::StatusOr<google::protobuf::Struct> ParseParams(const std::vector<std::string>& params) {
   google::protobuf::Struct result;

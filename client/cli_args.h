@@ -1,6 +1,6 @@
 #pragma once
 // Parsing of the `a3d` server commands' arguments that CLI11 cannot check by itself
-// (polygons, job parameters, enum names), and the usage-error marker that makes a command
+// (job parameters, enum names), and the usage-error marker that makes a command
 // exit with status 2 instead of 1.
 
 #include <string>
@@ -21,13 +21,6 @@ namespace pb = ::attention3d::v1;
 // An InvalidArgument status marked as a mistake in the command line (exit status 2).
 absl::Status UsageError(std::string_view message);
 bool IsUsageError(const absl::Status& status);
-
-// `--polygon IMAGEFILE:x0,y0,x1,y1,...`: the image is everything before the last ':'.
-struct PolygonArg {
-  std::string image_file;
-  std::vector<double> xy_px;  // x0, y0, x1, y1, ...; at least 3 points, all finite
-};
-absl::StatusOr<PolygonArg> ParsePolygonArg(std::string_view text);
 
 // `--param KEY=VALUE` (repeatable) into a Struct. VALUE is read as JSON when it parses as
 // JSON (12, 0.5, true, null, [1,2], {"a":1}, "quoted") and as a plain string otherwise.

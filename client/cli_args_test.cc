@@ -12,35 +12,6 @@ namespace {
 
 using ::testing::HasSubstr;
 
-TEST(PolygonArgTest, SplitsImageAtTheLastColon) {
-  absl::StatusOr<PolygonArg> polygon = ParsePolygonArg("C:/shelf:photo.png:10,20,30.5,20,30,40");
-  ASSERT_TRUE(polygon.ok()) << polygon.status();
-  EXPECT_EQ(polygon->image_file, "C:/shelf:photo.png");
-  EXPECT_EQ(polygon->xy_px, (std::vector<double>{10, 20, 30.5, 20, 30, 40}));
-}
-
-TEST(PolygonArgTest, RejectsMalformedPolygonsAsUsageErrors) {
-  const struct {
-    const char* text;
-    const char* message;
-  } kCases[] = {
-      {"shelf.png", "want IMAGEFILE:x0,y0"},
-      {":1,2,3,4,5,6", "want IMAGEFILE:x0,y0"},
-      {"shelf.png:1,2,3,4,5", "5 coordinates; want x,y pairs"},
-      {"shelf.png:1,2,3,4", "2 point(s); a polygon needs at least 3"},
-      {"shelf.png:1,2,x,4,5,6", "coordinate 3 ('x') is not a finite number"},
-      {"shelf.png:1,2,inf,4,5,6", "coordinate 3 ('inf') is not a finite number"},
-      {"shelf.png:1,2,,4,5,6", "coordinate 3 ('') is not a finite number"},
-  };
-  for (const auto& test : kCases) {
-    absl::StatusOr<PolygonArg> polygon = ParsePolygonArg(test.text);
-    ASSERT_FALSE(polygon.ok()) << test.text;
-    EXPECT_TRUE(IsUsageError(polygon.status())) << test.text;
-    EXPECT_THAT(std::string(polygon.status().message()), HasSubstr(test.message)) << test.text;
-    EXPECT_THAT(std::string(polygon.status().message()), HasSubstr(test.text)) << "names the argument";
-  }
-}
-
 TEST(ParamsTest, ReadsJsonValuesAndFallsBackToStrings) {
   absl::StatusOr<google::protobuf::Struct> params =
       ParseParams({"threshold=0.5", "frames=12", "fast=true", "list=[1,2]", "name=shelf a", "quoted=\"7\"",

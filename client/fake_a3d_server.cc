@@ -158,27 +158,6 @@ class Studies final : public pb::StudyService::Service {
     state_->recordings.push_back(*response);
     return Status::OK;
   }
-  Status CreateRoi(ServerContext* context, const pb::CreateRoiRequest* request, pb::RoiDefinition* response) override {
-    FAKE_AUTHENTICATE(context);
-    std::lock_guard lock(state_->mutex);
-    if (!HasStudy(*state_, request->study_id().value())) return NoStudy(request->study_id().value());
-    response->mutable_id()->set_value(static_cast<int64_t>(state_->rois.size()) + 1);
-    *response->mutable_study_id() = request->study_id();
-    response->set_name(request->name());
-    response->set_category(request->category());
-    *response->mutable_reference_images() = request->reference_images();
-    *response->mutable_polygons() = request->polygons();
-    state_->rois.push_back(*response);
-    return Status::OK;
-  }
-  Status ListRois(ServerContext* context, const pb::ListRoisRequest* request, pb::ListRoisResponse* response) override {
-    FAKE_AUTHENTICATE(context);
-    std::lock_guard lock(state_->mutex);
-    for (const pb::RoiDefinition& roi : state_->rois) {
-      if (roi.study_id().value() == request->study_id().value()) *response->add_rois() = roi;
-    }
-    return Status::OK;
-  }
 
  private:
   std::shared_ptr<FakeA3dState> state_;

@@ -32,7 +32,6 @@ struct FakeA3dState {
   std::vector<pb::Participant> participants;
   std::vector<pb::Scan> scans;
   std::vector<pb::Recording> recordings;
-  std::vector<pb::RoiDefinition> rois;
   std::map<std::string, std::string> blobs;        // sha256 -> bytes
   std::map<std::string, std::string> media_types;  // sha256 -> media type of its first upload
   std::map<std::string, pb::Upload> uploads;

@@ -17,23 +17,15 @@ namespace {
 using Stub = pb::AnalyticsService::Stub;
 
 // ROI id (as the statistics name it) -> name, for the table: the study's ROI definitions
-// (whose ids the results carry), else the draft ROI list; empty when neither can be read.
+// (whose ids the results carry); empty when they cannot be read.
 std::map<std::string, std::string> RoiNames(const CommandContext& ctx, int64_t study_id) {
   std::map<std::string, std::string> names;
   pb::GetRoiDefinitionsRequest definitions_request;
   *definitions_request.mutable_study_id() = MakeId<pb::StudyId>(study_id);
   absl::StatusOr<pb::RoiDefinitions> definitions =
       Unary(ctx, ctx.server->rois(), &pb::RoiService::Stub::GetRoiDefinitions, definitions_request);
-  if (definitions.ok() && !definitions->rois().empty()) {
+  if (definitions.ok()) {
     for (const pb::Roi& roi : definitions->rois()) names[std::to_string(roi.id().value())] = roi.name();
-    return names;
-  }
-  pb::ListRoisRequest request;
-  *request.mutable_study_id() = MakeId<pb::StudyId>(study_id);
-  absl::StatusOr<pb::ListRoisResponse> rois =
-      Unary(ctx, ctx.server->studies(), &pb::StudyService::Stub::ListRois, request);
-  if (rois.ok()) {
-    for (const pb::RoiDefinition& roi : rois->rois()) names[std::to_string(roi.id().value())] = roi.name();
   }
   return names;
 }

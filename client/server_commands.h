@@ -39,15 +39,6 @@ absl::Status ScanShow(const CommandContext& ctx, int64_t scan_id);
 absl::Status RecordingList(const CommandContext& ctx, int64_t study_id);
 absl::Status RecordingShow(const CommandContext& ctx, int64_t recording_id);
 
-struct RoiAddArgs {
-  int64_t study_id = 0;
-  std::string name;
-  std::string category;
-  std::vector<std::filesystem::path> images;   // reference images, uploaded first
-  std::vector<std::string> polygons;           // IMAGEFILE:x0,y0,x1,y1,... (image uploaded too)
-};
-absl::Status RoiAdd(const CommandContext& ctx, const RoiAddArgs& args);
-absl::Status RoiList(const CommandContext& ctx, int64_t study_id);
 absl::Status ModelList(const CommandContext& ctx, int64_t study_id);
 
 // ------------------------------------------------------------------ ROIs (roi_commands.cc, docs/rois.md)

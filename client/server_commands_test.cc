@@ -112,9 +112,14 @@ TEST_F(ServerCommandsTest, StudyCreateThenListAndShow) {
   ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(json.out, &study).ok()) << json.out;
   EXPECT_EQ(study.name(), "shop-a");
 
+  {
+    std::lock_guard lock(state_->mutex);
+    state_->roi_definitions[2].add_rois()->set_name("cereal_a");
+  }
   Outcome show = A3d({"study", "show", "2"});
   ASSERT_EQ(show.exit_code, 0) << show.err;
   EXPECT_THAT(show.out, HasSubstr("name:          warehouse\n"));
+  EXPECT_THAT(show.out, HasSubstr("rois:          1\n"));  // RoiService's definitions
 
   Outcome missing = A3d({"study", "show", "9"});
   EXPECT_EQ(missing.exit_code, 1);
@@ -352,7 +357,6 @@ TEST_F(ServerCommandsTest, UsageMistakesExitTwo) {
       {"job", "submit", "ingest", "--scan", "1", "--recording", "2"},  // two subjects
       {"job", "submit", "ingest", "--scan", "1", "--param", "novalue"},
       {"job", "list", "--state", "running"},
-      {"roi", "add", "--study", "1", "shelf", "--polygon", "img.png:1,2"},
       {"token", "create", "tablet", "--role", "root"},
       {"study"},                                                       // noun without verb
       {"study", "show", "x"},
@@ -364,46 +368,17 @@ TEST_F(ServerCommandsTest, UsageMistakesExitTwo) {
   }
   // The messages say what is wrong and where to look.
   EXPECT_EQ(A3d({"nonsense"}).err, "a3d: error: unknown command 'nonsense'\n  (a3d --help lists the commands and options)\n");
+  Outcome retired = A3d({"roi", "add", "--study", "1", "shelf"});
+  EXPECT_EQ(retired.exit_code, 2);
+  EXPECT_EQ(retired.err,
+            "a3d: error: unknown command 'roi'\n"
+            "  (a3d roi was removed; define ROIs with: a3d roi-definitions upload --study ID FILE.json)\n");
   EXPECT_EQ(A3d({"job", "watch", "x"}).err,
             "a3d job watch: error: ID: want a positive integer, got 'x'\n  (a3d job watch --help shows the options)\n");
   EXPECT_THAT(A3d({"job", "submit", "ingest"}).err,
               HasSubstr("a3d job submit: error: give exactly one of --scan ID, --recording ID, --study ID"));
   std::lock_guard lock(state_->mutex);
   EXPECT_TRUE(state_->submitted.empty());
-}
-
-TEST_F(ServerCommandsTest, RoiAddUploadsImagesOnceAndSendsPolygons) {
-  AddStudy("shop-a");
-  a3d::testing::TempDir dir;
-  const fs::path front = dir / "front.png";
-  const fs::path side = dir / "side.jpg";
-  a3d::testing::WriteTextFile(front, "front image bytes");
-  a3d::testing::WriteTextFile(side, "side image bytes");
-  Outcome outcome = A3d({"roi", "add", "--study", "1", "cereal_a", "--category", "product", "--image", front.string(),
-                         "--image", side.string(), "--polygon", front.string() + ":10,10,50,10,50,40"});
-  ASSERT_EQ(outcome.exit_code, 0) << outcome.err;
-  EXPECT_THAT(outcome.out, HasSubstr("created ROI 1 'cereal_a' in study 1: 2 reference image(s), 1 polygon(s)"));
-  {
-    std::lock_guard lock(state_->mutex);
-    ASSERT_EQ(state_->rois.size(), 1u);
-    const pb::RoiDefinition& roi = state_->rois[0];
-    EXPECT_EQ(roi.category(), "product");
-    ASSERT_EQ(roi.reference_images_size(), 2);
-    EXPECT_EQ(roi.reference_images(0).sha256(), Sha256Hex("front image bytes"));
-    EXPECT_EQ(roi.reference_images(1).media_type(), "image/jpeg");
-    ASSERT_EQ(roi.polygons_size(), 1);
-    EXPECT_EQ(roi.polygons(0).image().sha256(), Sha256Hex("front image bytes"));
-    EXPECT_EQ(roi.polygons(0).xy_px_size(), 6);
-    EXPECT_EQ(state_->uploads.size(), 2u);  // front.png once, though named twice
-  }
-
-  // A repeatable option takes one value per occurrence: NAME after it stays the name.
-  Outcome second = A3d({"roi", "add", "--study", "1", "--image", side.string(), "cereal_b"});
-  ASSERT_EQ(second.exit_code, 0) << second.err;
-  std::lock_guard lock(state_->mutex);
-  ASSERT_EQ(state_->rois.size(), 2u);
-  EXPECT_EQ(state_->rois[1].name(), "cereal_b");
-  EXPECT_EQ(state_->rois[1].reference_images_size(), 1);
 }
 
 TEST_F(ServerCommandsTest, StatsSaysClearlyWhenThereAreNoneAndPrintsATable) {
@@ -414,11 +389,9 @@ TEST_F(ServerCommandsTest, StatsSaysClearlyWhenThereAreNoneAndPrintsATable) {
 
   {
     std::lock_guard lock(state_->mutex);
-    pb::RoiDefinition roi;
-    roi.mutable_id()->set_value(3);
-    roi.mutable_study_id()->set_value(1);
-    roi.set_name("cereal_a");
-    state_->rois.push_back(roi);
+    pb::Roi* roi = state_->roi_definitions[1].add_rois();
+    roi->mutable_id()->set_value(3);
+    roi->set_name("cereal_a");
     state_->statistics.add_source_jobs()->set_value(40);
     for (const char* participant : {"P01", "P02"}) {
       pb::AoiStatistic* row = state_->statistics.add_statistics();
@@ -442,29 +415,6 @@ TEST_F(ServerCommandsTest, StatsSaysClearlyWhenThereAreNoneAndPrintsATable) {
   ASSERT_EQ(filtered.exit_code, 0) << filtered.err;
   EXPECT_THAT(filtered.out, HasSubstr("P02"));
   EXPECT_THAT(filtered.out, Not(HasSubstr("P01")));
-}
-
-TEST_F(ServerCommandsTest, StatsNameRoisByTheStudysRoiDefinitions) {
-  AddStudy("shop-a");
-  {
-    std::lock_guard lock(state_->mutex);
-    pb::RoiDefinition draft;  // the draft ROI list is not used once definitions exist
-    draft.mutable_id()->set_value(3);
-    draft.mutable_study_id()->set_value(1);
-    draft.set_name("draft-name");
-    state_->rois.push_back(draft);
-    pb::Roi* roi = state_->roi_definitions[1].add_rois();
-    roi->mutable_id()->set_value(3);
-    roi->set_name("Suzanne");
-    state_->statistics.add_source_jobs()->set_value(40);
-    pb::AoiStatistic* row = state_->statistics.add_statistics();
-    row->set_roi("3");
-    row->set_participant("P01");
-  }
-  Outcome table = A3d({"stats", "--study", "1", "--roi", "Suzanne"});
-  ASSERT_EQ(table.exit_code, 0) << table.err;
-  EXPECT_THAT(table.out, HasSubstr("3 (Suzanne)"));
-  EXPECT_THAT(table.out, Not(HasSubstr("draft-name")));
 }
 
 TEST_F(ServerCommandsTest, ResultFetchDownloadsAFolderResult) {

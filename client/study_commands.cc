@@ -1,4 +1,4 @@
-// `a3d study|participant|scan|recording|roi|model ...` (StudyService).
+// `a3d study|participant|scan|recording|model ...` (StudyService).
 #include <fmt/format.h>
 
 #include <map>
@@ -94,8 +94,12 @@ absl::Status StudyShow(const CommandContext& ctx, int64_t study_id) {
                           ctx, &Stub::ListScans, study_id, [](const auto& r) { return r.scans_size(); }));
   fields.Add("recordings", CountOrDash<pb::ListRecordingsRequest, pb::ListRecordingsResponse>(
                                ctx, &Stub::ListRecordings, study_id, [](const auto& r) { return r.recordings_size(); }));
-  fields.Add("rois", CountOrDash<pb::ListRoisRequest, pb::ListRoisResponse>(
-                         ctx, &Stub::ListRois, study_id, [](const auto& r) { return r.rois_size(); }));
+  // The ROIs are RoiService's definitions (`a3d roi-definitions list`).
+  pb::GetRoiDefinitionsRequest definitions_request;
+  *definitions_request.mutable_study_id() = MakeId<pb::StudyId>(study_id);
+  const absl::StatusOr<pb::RoiDefinitions> definitions =
+      Unary(ctx, ctx.server->rois(), &pb::RoiService::Stub::GetRoiDefinitions, definitions_request);
+  fields.Add("rois", definitions.ok() ? std::to_string(definitions->rois_size()) : "-");
   ctx.Out() << fields.Render();
   return absl::OkStatus();
 }
@@ -243,30 +247,6 @@ absl::Status RecordingShow(const CommandContext& ctx, int64_t recording_id) {
   fields.Add("file tree", recording.tree().sha256());
   fields.Add("created", FormatUnixNs(recording.created_unix_ns()));
   ctx.Out() << fields.Render() << SummaryText(recording.summary());
-  return absl::OkStatus();
-}
-
-absl::Status RoiList(const CommandContext& ctx, int64_t study_id) {
-  pb::ListRoisRequest request;
-  *request.mutable_study_id() = MakeId<pb::StudyId>(study_id);
-  A3D_ASSIGN_OR_RETURN(pb::ListRoisResponse response, Unary(ctx, ctx.server->studies(), &Stub::ListRois, request));
-  if (ctx.json) {
-    PrintJson(ctx, response);
-    return absl::OkStatus();
-  }
-  if (response.rois().empty()) {
-    ctx.Out() << fmt::format("no ROIs in study {} yet (define one: a3d roi add --study {} NAME --image FILE)\n",
-                             study_id, study_id);
-    return absl::OkStatus();
-  }
-  Table table({{"ID", Table::Align::kRight}, {"NAME"}, {"CATEGORY"}, {"IMAGES", Table::Align::kRight},
-               {"POLYGONS", Table::Align::kRight}, {"CREATED"}});
-  for (const pb::RoiDefinition& roi : response.rois()) {
-    table.AddRow({std::to_string(roi.id().value()), roi.name(), roi.category().empty() ? "-" : roi.category(),
-                  std::to_string(roi.reference_images_size()), std::to_string(roi.polygons_size()),
-                  FormatUnixNs(roi.created_unix_ns())});
-  }
-  ctx.Out() << table.Render();
   return absl::OkStatus();
 }
 

@@ -1,11 +1,10 @@
-// Commands that move bytes: `a3d upload scan|recording|file`, `a3d roi add` (its images),
-// `a3d blob get` and `a3d result fetch`. Each checks the study (or blob) with one quick call
+// Commands that move bytes: `a3d upload scan|recording|file`, `a3d blob get` and
+// `a3d result fetch`. Each checks the study (or blob) with one quick call
 // first, so a wrong id or an unreachable server is reported at once, not after hashing a
 // folder and a transfer's retries.
 
 #include <fmt/format.h>
 
-#include <map>
 #include <random>
 
 #include "client/cli_args.h"
@@ -274,52 +273,6 @@ absl::Status UploadFile(const CommandContext& ctx, const UploadFileArgs& args) {
     PrintJson(ctx, blob);
   } else {
     ctx.Out() << fmt::format("{}  {}  {}\n", blob.sha256(), blob.size_bytes(), blob.media_type());
-  }
-  return absl::OkStatus();
-}
-
-absl::Status RoiAdd(const CommandContext& ctx, const RoiAddArgs& args) {
-  std::vector<PolygonArg> polygons;
-  for (const std::string& text : args.polygons) {
-    A3D_ASSIGN_OR_RETURN(PolygonArg polygon, ParsePolygonArg(text));
-    polygons.push_back(std::move(polygon));
-  }
-  for (const fs::path& image : args.images) {
-    if (!IsFile(image)) return absl::NotFoundError(fmt::format("--image {}: no such file", image.string()));
-  }
-  for (const PolygonArg& polygon : polygons) {
-    if (!IsFile(polygon.image_file)) {
-      return absl::NotFoundError(fmt::format("--polygon image {}: no such file", polygon.image_file));
-    }
-  }
-  A3D_RETURN_IF_ERROR(GetStudy(ctx, args.study_id).status());
-  // An image named twice (as reference and under a polygon) is uploaded once.
-  std::map<std::string, pb::BlobRef> uploaded;
-  const auto upload = [&](const fs::path& file) -> absl::StatusOr<pb::BlobRef> {
-    const auto found = uploaded.find(file.string());
-    if (found != uploaded.end()) return found->second;
-    A3D_ASSIGN_OR_RETURN(pb::BlobRef blob, UploadFileWithBar(ctx, args.study_id, file, rpc::MediaTypeForPath(file)));
-    uploaded[file.string()] = blob;
-    return blob;
-  };
-  pb::CreateRoiRequest request;
-  *request.mutable_study_id() = MakeId<pb::StudyId>(args.study_id);
-  request.set_name(args.name);
-  request.set_category(args.category);
-  for (const fs::path& image : args.images) {
-    A3D_ASSIGN_OR_RETURN(*request.add_reference_images(), upload(image));
-  }
-  for (const PolygonArg& polygon : polygons) {
-    pb::RoiPolygon* out = request.add_polygons();
-    A3D_ASSIGN_OR_RETURN(*out->mutable_image(), upload(polygon.image_file));
-    for (double xy : polygon.xy_px) out->add_xy_px(xy);
-  }
-  A3D_ASSIGN_OR_RETURN(pb::RoiDefinition roi, Unary(ctx, ctx.server->studies(), &pb::StudyService::Stub::CreateRoi, request));
-  if (ctx.json) {
-    PrintJson(ctx, roi);
-  } else {
-    ctx.Out() << fmt::format("created ROI {} '{}' in study {}: {} reference image(s), {} polygon(s)\n", roi.id().value(),
-                             roi.name(), roi.study_id().value(), roi.reference_images_size(), roi.polygons_size());
   }
   return absl::OkStatus();
 }

@@ -116,14 +116,6 @@ TEST_F(ApiTest, EveryUnaryRpcForwardsItsRequest) {
   pb::ListRecordingsRequest recordings;
   recordings.mutable_study_id()->set_value(1);
   ExpectForwarded(*studies, &SS::ListRecordings, recordings, "ListRecordings");
-  pb::CreateRoiRequest roi;
-  roi.mutable_study_id()->set_value(1);
-  roi.set_name("cereal_a");
-  roi.add_polygons()->add_xy_px(1.5);
-  ExpectForwarded(*studies, &SS::CreateRoi, roi, "CreateRoi");
-  pb::ListRoisRequest rois;
-  rois.mutable_study_id()->set_value(1);
-  ExpectForwarded(*studies, &SS::ListRois, rois, "ListRois");
   pb::ListModelsRequest models;
   models.mutable_study_id()->set_value(1);
   ExpectForwarded(*studies, &SS::ListModels, models, "ListModels");

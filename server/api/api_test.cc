@@ -151,6 +151,10 @@ TEST_F(ApiTest, UnknownRouteIs404AndWrongMethodIs405) {
   ExpectJsonError(result, 405, "METHOD_NOT_ALLOWED");
   EXPECT_EQ(result->get_header_value("Allow"), "POST, GET, HEAD");
   ExpectJsonError(Send("PUT", "/v1/jobs/3:cancel", ""), 405, "METHOD_NOT_ALLOWED");
+  // The retired draft ROI routes (StudyService CreateRoi / ListRois); RoiService's
+  // /v1/studies/{id}/roi-definitions replaced them.
+  ExpectJsonError(Send("POST", "/v1/studies/2/rois", "{}"), 404, "NOT_FOUND");
+  ExpectJsonError(Send("GET", "/v1/studies/2/rois"), 404, "NOT_FOUND");
 }
 
 // ---------------------------------------------------------------------------- REST: routes
@@ -205,9 +209,6 @@ TEST_F(ApiTest, EveryRouteTranslatesIntoItsServiceCall) {
        "CreateRecording", R"(study_id { value: 2 } participant_id { value: 4 } name: "walk")", 200},
       {"GET", "/v1/studies/2/recordings", "", "ListRecordings", "study_id { value: 2 }", 200},
       {"GET", "/v1/recordings/7", "", "GetRecording", "id { value: 7 }", 200},
-      {"POST", "/v1/studies/2/rois", R"({"name":"cereal_a","category":"product"})", "CreateRoi",
-       R"(study_id { value: 2 } name: "cereal_a" category: "product")", 200},
-      {"GET", "/v1/studies/2/rois", "", "ListRois", "study_id { value: 2 }", 200},
       {"GET", "/v1/studies/2/models", "", "ListModels", "study_id { value: 2 }", 200},
       {"POST", "/v1/uploads", R"({"studyId":{"value":"1"},"sizeBytes":"10","sha256":"ab","mediaType":"video/mp4"})",
        "CreateUpload", R"(study_id { value: 1 } size_bytes: 10 sha256: "ab" media_type: "video/mp4")", 200},

@@ -290,22 +290,6 @@ absl::StatusOr<pb::ListRecordingsResponse> FakeService::ListRecordings(const Pri
   return response;
 }
 
-absl::StatusOr<pb::RoiDefinition> FakeService::CreateRoi(const Principal& p, const pb::CreateRoiRequest& r) {
-  A3D_FAKE_ENTER("CreateRoi", p, r);
-  pb::RoiDefinition roi;
-  roi.mutable_id()->set_value(8);
-  *roi.mutable_study_id() = r.study_id();
-  roi.set_name(r.name());
-  return roi;
-}
-
-absl::StatusOr<pb::ListRoisResponse> FakeService::ListRois(const Principal& p, const pb::ListRoisRequest& r) {
-  A3D_FAKE_ENTER("ListRois", p, r);
-  pb::ListRoisResponse response;
-  response.add_rois()->set_name("cereal_a");
-  return response;
-}
-
 absl::StatusOr<pb::ListModelsResponse> FakeService::ListModels(const Principal& p, const pb::ListModelsRequest& r) {
   A3D_FAKE_ENTER("ListModels", p, r);
   return pb::ListModelsResponse();

@@ -96,8 +96,6 @@ class StudyGrpc final : public pb::StudyService::Service {
   A3D_GRPC_UNARY(StudyService, CreateRecording, CreateRecordingRequest, Recording)
   A3D_GRPC_UNARY(StudyService, GetRecording, GetRecordingRequest, Recording)
   A3D_GRPC_UNARY(StudyService, ListRecordings, ListRecordingsRequest, ListRecordingsResponse)
-  A3D_GRPC_UNARY(StudyService, CreateRoi, CreateRoiRequest, RoiDefinition)
-  A3D_GRPC_UNARY(StudyService, ListRois, ListRoisRequest, ListRoisResponse)
   A3D_GRPC_UNARY(StudyService, ListModels, ListModelsRequest, ListModelsResponse)
 
  private:

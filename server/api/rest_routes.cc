@@ -453,12 +453,6 @@ void AddRestRoutes(const RestRouteContext* c, RestRouter* router) {
   router->Add("GET", "/v1/recordings/{id}",
               JsonRoute(c, Body::kNone, &S::GetRecording,
                         IdFromPath(&pb::GetRecordingRequest::mutable_id, "id")));
-  router->Add("POST", "/v1/studies/{id}/rois",
-              JsonRoute(c, Body::kJson, &S::CreateRoi,
-                        IdFromPath(&pb::CreateRoiRequest::mutable_study_id, "studyId")));
-  router->Add("GET", "/v1/studies/{id}/rois",
-              JsonRoute(c, Body::kNone, &S::ListRois,
-                        IdFromPath(&pb::ListRoisRequest::mutable_study_id, "studyId")));
   router->Add("GET", "/v1/studies/{id}/models",
               JsonRoute(c, Body::kNone, &S::ListModels,
                         IdFromPath(&pb::ListModelsRequest::mutable_study_id, "studyId")));

@@ -7,6 +7,8 @@ namespace {
 // Version 1: studies, participants, blobs and uploads, scans, recordings, ROI definitions,
 // models, the job queue with its dependency DAG, results, tokens and capture sessions.
 // Protobuf-valued columns (*_json) hold protobuf's JSON mapping of the named message.
+// Table `rois` held the retired draft ROIs (StudyService CreateRoi/ListRois, removed for
+// RoiService); nothing reads or writes it any more. It stays: a released entry is not edited.
 constexpr char kSchemaV1[] = R"sql(
 CREATE TABLE studies (
   id INTEGER PRIMARY KEY,

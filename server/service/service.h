@@ -106,8 +106,6 @@ class Service {
   virtual absl::StatusOr<pb::Recording> CreateRecording(const Principal&, const pb::CreateRecordingRequest&) = 0;
   virtual absl::StatusOr<pb::Recording> GetRecording(const Principal&, const pb::GetRecordingRequest&) = 0;
   virtual absl::StatusOr<pb::ListRecordingsResponse> ListRecordings(const Principal&, const pb::ListRecordingsRequest&) = 0;
-  virtual absl::StatusOr<pb::RoiDefinition> CreateRoi(const Principal&, const pb::CreateRoiRequest&) = 0;
-  virtual absl::StatusOr<pb::ListRoisResponse> ListRois(const Principal&, const pb::ListRoisRequest&) = 0;
   virtual absl::StatusOr<pb::ListModelsResponse> ListModels(const Principal&, const pb::ListModelsRequest&) = 0;
 
   // ------------------------------------------------------------------ ROIs (rois.cc, docs/rois.md)

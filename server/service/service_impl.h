@@ -51,8 +51,6 @@ class ServiceImpl final : public Service {
   absl::StatusOr<pb::Recording> CreateRecording(const Principal&, const pb::CreateRecordingRequest&) override;
   absl::StatusOr<pb::Recording> GetRecording(const Principal&, const pb::GetRecordingRequest&) override;
   absl::StatusOr<pb::ListRecordingsResponse> ListRecordings(const Principal&, const pb::ListRecordingsRequest&) override;
-  absl::StatusOr<pb::RoiDefinition> CreateRoi(const Principal&, const pb::CreateRoiRequest&) override;
-  absl::StatusOr<pb::ListRoisResponse> ListRois(const Principal&, const pb::ListRoisRequest&) override;
   absl::StatusOr<pb::ListModelsResponse> ListModels(const Principal&, const pb::ListModelsRequest&) override;
 
   absl::StatusOr<pb::RoiDefinitions> SetRoiDefinitions(const Principal&, const pb::SetRoiDefinitionsRequest&) override;

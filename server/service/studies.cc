@@ -1,4 +1,4 @@
-// Studies, participants, scans, recordings, ROI definitions and models.
+// Studies, participants, scans, recordings and models.
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
@@ -412,72 +412,7 @@ absl::StatusOr<pb::ListRecordingsResponse> ServiceImpl::ListRecordings(const Pri
   return response;
 }
 
-// ---------------------------------------------------------------------------- ROIs and models
-
-absl::StatusOr<pb::RoiDefinition> ServiceImpl::CreateRoi(const Principal& principal, const pb::CreateRoiRequest& request) {
-  const int64_t study_id = request.study_id().value();
-  A3D_RETURN_IF_ERROR(Authorize(principal, Action::kWriteAnalysis, study_id));
-  A3D_RETURN_IF_ERROR(RequireName(request.name(), "ROI name"));
-  if (request.reference_images().empty() && request.polygons().empty()) {
-    return absl::InvalidArgumentError(absl::StrCat("ROI '", request.name(),
-                                                   "' has neither reference images nor polygons"));
-  }
-  for (int i = 0; i < request.polygons_size(); ++i) {
-    const pb::RoiPolygon& polygon = request.polygons(i);
-    if (polygon.xy_px_size() % 2 != 0 || polygon.xy_px_size() < 6) {
-      return absl::InvalidArgumentError(absl::StrCat("ROI '", request.name(), "' polygon ", i, ": ",
-                                                     polygon.xy_px_size(), " coordinates; want x,y pairs of at least 3 points"));
-    }
-    for (double v : polygon.xy_px()) {
-      if (!std::isfinite(v)) {
-        return absl::InvalidArgumentError(absl::StrCat("ROI '", request.name(), "' polygon ", i, " has a non-finite coordinate"));
-      }
-    }
-  }
-  std::lock_guard lock(mu_);
-  A3D_RETURN_IF_ERROR(RequireStudyExists(study_id));
-  pb::RoiDefinition roi;
-  roi.mutable_study_id()->set_value(study_id);
-  roi.set_name(request.name());
-  roi.set_category(request.category());
-  for (const pb::BlobRef& image : request.reference_images()) {
-    A3D_ASSIGN_OR_RETURN(*roi.add_reference_images(), RequireStudyBlob(image.sha256(), study_id));
-  }
-  for (const pb::RoiPolygon& polygon : request.polygons()) {
-    pb::RoiPolygon* stored = roi.add_polygons();
-    A3D_ASSIGN_OR_RETURN(*stored->mutable_image(), RequireStudyBlob(polygon.image().sha256(), study_id));
-    *stored->mutable_xy_px() = polygon.xy_px();
-  }
-  roi.set_created_unix_ns(Now());
-  A3D_ASSIGN_OR_RETURN(Statement insert,
-                       db_->Prepare("INSERT INTO rois (study_id, name, definition_json, created_unix_ns) VALUES (?, ?, ?, ?)"));
-  insert.Bind(1, study_id).Bind(2, request.name()).Bind(3, ToJson(roi)).Bind(4, roi.created_unix_ns());
-  absl::Status status = insert.Run();
-  if (absl::IsAlreadyExists(status)) {
-    return absl::AlreadyExistsError(absl::StrCat("study ", study_id, " already has an ROI named '", request.name(), "'"));
-  }
-  A3D_RETURN_IF_ERROR(status);
-  roi.mutable_id()->set_value(db_->LastInsertRowId());
-  return roi;
-}
-
-absl::StatusOr<pb::ListRoisResponse> ServiceImpl::ListRois(const Principal& principal, const pb::ListRoisRequest& request) {
-  const int64_t study_id = request.study_id().value();
-  A3D_RETURN_IF_ERROR(Authorize(principal, Action::kReadStudy, study_id));
-  std::lock_guard lock(mu_);
-  A3D_RETURN_IF_ERROR(RequireStudyExists(study_id));
-  A3D_ASSIGN_OR_RETURN(Statement query, db_->Prepare("SELECT id, definition_json FROM rois WHERE study_id = ? ORDER BY id"));
-  query.Bind(1, study_id);
-  pb::ListRoisResponse response;
-  while (true) {
-    A3D_ASSIGN_OR_RETURN(bool row, query.Step());
-    if (!row) break;
-    pb::RoiDefinition* roi = response.add_rois();
-    A3D_RETURN_IF_ERROR(FromJson(query.ColumnText(1), roi, "ROI definition"));
-    roi->mutable_id()->set_value(query.ColumnInt64(0));
-  }
-  return response;
-}
+// ---------------------------------------------------------------------------- models
 
 absl::StatusOr<pb::ListModelsResponse> ServiceImpl::ListModels(const Principal& principal,
                                                                const pb::ListModelsRequest& request) {
