@@ -136,27 +136,50 @@ bool OverlapsDetection(const std::vector<const KeptDetection*>& frame_detections
   });
 }
 
-// Lifts the kept detections onto the mesh, makes the placements and adds their outlines to
-// every frame with a pose (docs/rois.md, "Propagation").
-absl::StatusOr<Propagation> Propagate(const StageContext& context, const DetectRoisParameters& parameters,
-                                      const FrameSource& source, Tables* tables) {
-  Propagation out;
-  const auto start = StageClock::now();
+// The mesh and the trajectory propagation needs, read before any frame is searched so a bad
+// file fails the job at once; `why_not` says what is missing when there are none.
+struct PropagationInputs {
+  std::optional<TriangleMesh> mesh;
+  std::vector<TimedPose> trajectory;
+  std::string why_not;
+};
+
+absl::StatusOr<PropagationInputs> ReadPropagationInputs(const StageContext& context,
+                                                        const DetectRoisParameters& parameters) {
+  PropagationInputs in;
   const std::optional<StageInput> mesh_input = FindStageInput(context, "mesh", parameters.mesh);
   const std::optional<StageInput> trajectory_input = FindStageInput(context, "trajectory", parameters.trajectory);
   if (!parameters.propagate) {
-    out.why_not = "parameter propagate=false";
-    return out;
+    in.why_not = "parameter propagate=false";
+    return in;
   }
   if (!mesh_input || !trajectory_input) {
-    out.why_not = absl::StrCat("no ", !mesh_input ? "mesh" : "trajectory",
-                               ": the detections were not carried to the frames without one (run build-model and "
-                               "fuse-mesh first, or give --param mesh=MESH.ply --param trajectory=TRAJECTORY.txt)");
+    in.why_not = absl::StrCat("no ", !mesh_input ? "mesh" : "trajectory",
+                              ": the detections were not carried to the frames without one (run build-model and "
+                              "fuse-mesh first, or give --param mesh=MESH.ply --param trajectory=TRAJECTORY.txt)");
+    return in;
+  }
+  A3D_ASSIGN_OR_RETURN(in.mesh, ReadPly(mesh_input->path));
+  if (in.mesh->faces.empty())
+    return absl::InvalidArgumentError(absl::StrCat(mesh_input->description, ": the mesh has no faces"));
+  A3D_ASSIGN_OR_RETURN(in.trajectory, ReadTumTrajectory(trajectory_input->path));
+  if (in.trajectory.empty())
+    return absl::InvalidArgumentError(absl::StrCat(trajectory_input->description, ": the trajectory has no poses"));
+  return in;
+}
+
+// Lifts the kept detections onto the mesh, makes the placements and adds their outlines to
+// every frame with a pose (docs/rois.md, "Propagation").
+absl::StatusOr<Propagation> Propagate(const StageContext& context, const DetectRoisParameters& parameters,
+                                      const PropagationInputs& in, const FrameSource& source, Tables* tables) {
+  Propagation out;
+  const auto start = StageClock::now();
+  if (!in.mesh) {
+    out.why_not = in.why_not;
     return out;
   }
-  A3D_ASSIGN_OR_RETURN(const TriangleMesh mesh, ReadPly(mesh_input->path));
-  if (mesh.faces.empty()) return absl::InvalidArgumentError(absl::StrCat(mesh_input->description, ": the mesh has no faces"));
-  A3D_ASSIGN_OR_RETURN(const std::vector<TimedPose> trajectory, ReadTumTrajectory(trajectory_input->path));
+  const TriangleMesh& mesh = *in.mesh;
+  const std::vector<TimedPose>& trajectory = in.trajectory;
   A3D_ASSIGN_OR_RETURN(std::unique_ptr<roi::RoiPlacementFinder> finder,
                        roi::RoiPlacementFinder::Create(mesh, parameters.placement));
   out.ran = true;
@@ -334,13 +357,12 @@ absl::StatusOr<StageResult> RunDetectRois(const StageContext& context) {
   A3D_ASSIGN_OR_RETURN(const RgbdScan scan, ReadScan(context.input_dir));
   const FrameSource video = FrameSourceOf(scan);
   if (video.frames.empty()) return absl::InvalidArgumentError(absl::StrCat(context.input_dir.string(), ": the scan has no frames"));
+  A3D_ASSIGN_OR_RETURN(const PropagationInputs propagation_inputs, ReadPropagationInputs(context, parameters));
   // With propagation ahead, candidates with fewer inliers are searched too: they are not
   // reported, but two of them agreeing in 3D make a placement (docs/rois.md).
-  const bool will_propagate = parameters.propagate && FindStageInput(context, "mesh", parameters.mesh) &&
-                              FindStageInput(context, "trajectory", parameters.trajectory);
   roi::RoiDetectorOptions detector_options = parameters.detector;
   Tables tables;
-  if (will_propagate && parameters.min_inliers_placed < detector_options.min_inliers) {
+  if (propagation_inputs.mesh && parameters.min_inliers_placed < detector_options.min_inliers) {
     tables.min_inliers_alone = detector_options.min_inliers;
     detector_options.min_inliers = parameters.min_inliers_placed;
   }
@@ -387,7 +409,7 @@ absl::StatusOr<StageResult> RunDetectRois(const StageContext& context) {
   const double detect_s = SecondsSince(detect_start);
 
   context.progress.Report(0.95, "propagating the detections to every frame");
-  A3D_ASSIGN_OR_RETURN(const Propagation propagation, Propagate(context, parameters, video, &tables));
+  A3D_ASSIGN_OR_RETURN(const Propagation propagation, Propagate(context, parameters, propagation_inputs, video, &tables));
 
   context.progress.Report(0.98, "writing the detections");
   A3D_RETURN_IF_ERROR(WriteFileAtomically(context.output_dir / "detections.csv", DetectionsCsv(tables)));

@@ -208,6 +208,24 @@ TEST_F(DetectRoisPropagationTest, WeakDetectionsAreReportedOnlyThroughTheirPlace
   EXPECT_FALSE(alone->summary["rejected"].contains("weak")) << alone->summary.dump(2);
 }
 
+TEST_F(DetectRoisPropagationTest, AMeshThatCannotBeReadFailsTheJobBeforeAnyFrameIsSearched) {
+  testing::WriteTextFile(dir_ / "broken.ply", "ply\nformat nonsense\n");
+  StageContext context = Context({{"definitions", (dir_ / "roi_definitions.json").string()},
+                                  {"mesh", (dir_ / "broken.ply").string()},
+                                  {"trajectory", (dir_ / "trajectory.txt").string()}});
+  int frames_reported = 0;
+  context.progress = Progress(
+      [&](double, std::string_view message) {
+        if (message.substr(0, 6) == "frame ") ++frames_reported;
+      },
+      [] { return false; });
+  const absl::StatusOr<StageResult> result = RunDetectRois(context);
+  ASSERT_FALSE(result.ok());
+  EXPECT_THAT(result.status().message(), HasSubstr("broken.ply"));
+  EXPECT_EQ(frames_reported, 0);
+  EXPECT_TRUE(fs::is_empty(dir_ / "out"));
+}
+
 TEST_F(DetectRoisPropagationTest, WithoutAMeshItDetectsOnlyAndSaysWhatPropagationNeeds) {
   const absl::StatusOr<StageResult> result =
       RunDetectRois(Context({{"definitions", (dir_ / "roi_definitions.json").string()}, {"frame_stride", 2}}));
