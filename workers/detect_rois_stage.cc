@@ -183,7 +183,7 @@ absl::StatusOr<Propagation> Propagate(const StageContext& context, const DetectR
   A3D_ASSIGN_OR_RETURN(std::unique_ptr<roi::RoiPlacementFinder> finder,
                        roi::RoiPlacementFinder::Create(mesh, parameters.placement));
   out.ran = true;
-  std::vector<KeptDetection*> lifted;  // by the finder's detection number
+  std::vector<KeptDetection*> numbered;  // every one given to the finder, by its detection number
   std::vector<KeptDetection*> to_lift;
   for (KeptDetection& d : tables->kept) to_lift.push_back(&d);
   for (KeptDetection& d : tables->weak) to_lift.push_back(&d);
@@ -197,10 +197,10 @@ absl::StatusOr<Propagation> Propagate(const StageContext& context, const DetectR
     A3D_RETURN_IF_ERROR(
         finder->AddDetection(source.camera, *pose, {d->roi_id, d->part, d->frame_index, d->score, *d->corners_px})
             .status());
-    lifted.push_back(d);
+    numbered.push_back(d);
   }
   out.placements = finder->Placements();
-  for (const int64_t id : finder->ContradictedDetections()) lifted[id]->contradicted = true;
+  for (const int64_t id : finder->ContradictedDetections()) numbered[id]->contradicted = true;
   tables->DropContradicted();
 
   std::map<int64_t, std::vector<const KeptDetection*>> detections_by_frame;
