@@ -12,7 +12,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/eval/result_tables.h"
 #include "core/mesh/ply_io.h"
-#include "core/roi/roi_placement.h"
+#include "core/roi/roi_detection.h"
 #include "core/scan/tum_format.h"
 #include "core/util/file_io.h"
 #include "tests/support/test_support.h"

@@ -109,13 +109,6 @@ double ConvexArea(const std::vector<cv::Point2f>& polygon) {
   return polygon.size() < 3 ? 0.0 : std::abs(cv::contourArea(polygon));
 }
 
-double ConvexIou(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b) {
-  const std::vector<cv::Point2f> ca = ToCvPolygon(a), cb = ToCvPolygon(b);
-  std::vector<cv::Point2f> intersection;
-  const double inter = std::max(0.0f, cv::intersectConvexConvex(ca, cb, intersection, true));
-  const double uni = ConvexArea(ca) + ConvexArea(cb) - inter;
-  return uni > 0 ? inter / uni : 0.0;
-}
 
 // The reference's outer corners in the frame -> its outline clipped to the frame rectangle
 // [-0.5, width - 0.5] x [-0.5, height - 0.5]. Both in the camera's pixel coordinates (pixel
@@ -574,7 +567,7 @@ absl::StatusOr<FrameDetections> RoiDetector::Detect(const features::RgbImage& fr
     RoiDetection& d = out.detections[i];
     for (size_t& k : kept) {
       RoiDetection& holder = out.detections[k];
-      if (ConvexIou(d.polygon_px, holder.polygon_px) <= impl.options.lookalike_iou) continue;
+      if (ConvexPolygonIou(d.polygon_px, holder.polygon_px) <= impl.options.lookalike_iou) continue;
       const int verdict = d.roi_id == holder.roi_id && d.part == holder.part ? 1 : impl.Contest(holder, d, rgb);
       if (verdict < 0) {
         holder.rejection = RejectionReason::kLookalike;
@@ -704,6 +697,17 @@ void FilterTemporally(const RoiDetectorOptions& options, std::vector<FrameDetect
   for (size_t i = begin; i < end; ++i) {
     for (size_t d = 0; d < (*frames)[i].detections.size(); ++d) (*frames)[i].detections[d].rejection = decided[i][d];
   }
+}
+
+double ConvexPolygonIou(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b) {
+  if (a.size() < 3 || b.size() < 3) return 0;
+  std::vector<cv::Point2f> ca = ToCvPolygon(a), cb = ToCvPolygon(b);
+  if (cv::contourArea(ca, true) < 0) std::reverse(ca.begin(), ca.end());
+  if (cv::contourArea(cb, true) < 0) std::reverse(cb.begin(), cb.end());
+  std::vector<cv::Point2f> intersection;
+  const double inter = std::max(0.0f, cv::intersectConvexConvex(ca, cb, intersection, true));
+  const double uni = ConvexArea(ca) + ConvexArea(cb) - inter;
+  return uni > 0 ? inter / uni : 0.0;
 }
 
 }  // namespace a3d::roi

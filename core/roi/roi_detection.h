@@ -171,4 +171,9 @@ RejectionReason CheckPolygon(const Eigen::Matrix3d& frame_from_reference, int re
 void FilterTemporally(const RoiDetectorOptions& options, std::vector<FrameDetections>* frames, size_t begin = 0,
                       size_t end = static_cast<size_t>(-1));
 
+// Intersection over union of two convex polygons (either orientation); 0 when either has no
+// area. The look-alike contest's overlap; detect-rois' test of a propagated outline against
+// a frame's detections.
+double ConvexPolygonIou(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b);
+
 }  // namespace a3d::roi

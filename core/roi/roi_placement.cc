@@ -234,17 +234,6 @@ absl::Status RoiPlacementOptions::Validate() const {
   return absl::OkStatus();
 }
 
-double ConvexPolygonIou(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b) {
-  if (a.size() < 3 || b.size() < 3) return 0;
-  std::vector<cv::Point2f> ca = ToCv(a), cb = ToCv(b);
-  if (cv::contourArea(ca, true) < 0) std::reverse(ca.begin(), ca.end());
-  if (cv::contourArea(cb, true) < 0) std::reverse(cb.begin(), cb.end());
-  std::vector<cv::Point2f> intersection;
-  const double inter = std::max(0.0f, cv::intersectConvexConvex(ca, cb, intersection, true));
-  const double uni = cv::contourArea(ca) + cv::contourArea(cb) - inter;
-  return uni > 0 ? inter / uni : 0.0;
-}
-
 std::optional<Eigen::Matrix3d> SquareToQuad(const std::array<Eigen::Vector2d, 4>& corners) {
   // Heckbert's closed form for the square-to-quadrilateral mapping.
   const Eigen::Vector2d& p0 = corners[0];

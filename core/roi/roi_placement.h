@@ -163,10 +163,6 @@ class RoiPlacementFinder {
   std::unique_ptr<Impl> impl_;
 };
 
-// Intersection over union of two convex polygons (either orientation); 0 when either has no
-// area.
-double ConvexPolygonIou(const std::vector<Eigen::Vector2d>& a, const std::vector<Eigen::Vector2d>& b);
-
 // The homography taking the unit square's corners (0,0), (1,0), (1,1), (0,1) to `corners`
 // (nullopt when three of them are collinear).
 std::optional<Eigen::Matrix3d> SquareToQuad(const std::array<Eigen::Vector2d, 4>& corners);

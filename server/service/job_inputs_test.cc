@@ -31,29 +31,6 @@ class JobInputsTest : public StudyServiceTest {
     return job.ok() ? *job : pb::Job();
   }
 
-  // Leases the next job of any type; nullopt when none is leasable.
-  std::optional<pb::LeaseJobResponse> Lease() {
-    pb::LeaseJobRequest request;
-    request.set_worker_id("w");
-    for (const char* type : {"ingest", "build-model", "fuse-mesh", "localize-recording", "map-gaze"}) {
-      request.add_job_types(type);
-    }
-    auto lease = service_->LeaseJob(admin_, request);
-    EXPECT_TRUE(lease.ok()) << lease.status();
-    if (!lease.ok() || !lease->leased()) return std::nullopt;
-    return *lease;
-  }
-
-  pb::Job Succeed(const pb::LeaseJobResponse& lease, const std::map<std::string, pb::BlobRef>& outputs) {
-    pb::CompleteJobRequest request;
-    *request.mutable_id() = lease.job().id();
-    request.set_lease_token(lease.lease_token());
-    request.set_succeeded(true);
-    for (const auto& [name, blob] : outputs) (*request.mutable_outputs())[name] = blob;
-    auto job = service_->CompleteJob(admin_, request);
-    EXPECT_TRUE(job.ok()) << job.status();
-    return *job;
-  }
 
   // Leases and completes the two ingest jobs the scan and the recording queued.
   void IngestAll() {

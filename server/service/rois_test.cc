@@ -92,29 +92,6 @@ class RoisTest : public StudyServiceTest {
     return job.ok() ? *job : pb::Job();
   }
 
-  std::optional<pb::LeaseJobResponse> Lease() {
-    pb::LeaseJobRequest request;
-    request.set_worker_id("w");
-    for (const char* type : {"ingest", "build-model", "fuse-mesh", "localize-recording", "map-gaze", "detect-rois",
-                             "project-rois"}) {
-      request.add_job_types(type);
-    }
-    auto lease = service_->LeaseJob(admin_, request);
-    EXPECT_TRUE(lease.ok()) << lease.status();
-    if (!lease.ok() || !lease->leased()) return std::nullopt;
-    return *lease;
-  }
-
-  pb::Job Succeed(const pb::LeaseJobResponse& lease, const std::map<std::string, pb::BlobRef>& outputs) {
-    pb::CompleteJobRequest request;
-    *request.mutable_id() = lease.job().id();
-    request.set_lease_token(lease.lease_token());
-    request.set_succeeded(true);
-    for (const auto& [name, blob] : outputs) (*request.mutable_outputs())[name] = blob;
-    auto job = service_->CompleteJob(admin_, request);
-    EXPECT_TRUE(job.ok()) << job.status();
-    return job.ok() ? *job : pb::Job();
-  }
 
   // Leases the next job, which must be `type`, and completes it with `outputs`.
   pb::LeaseJobResponse RunNext(const std::string& type, const std::map<std::string, pb::BlobRef>& outputs) {

@@ -1,11 +1,13 @@
 #pragma once
 // A test fixture for the service layer: a Service on a temporary folder with a fake clock,
 // its admin and one study, and helpers that upload blobs and folders and create scans and
-// recordings in that study (job_inputs_test.cc, rois_test.cc).
+// recordings in that study, and lease and complete its jobs (job_inputs_test.cc,
+// rois_test.cc).
 
 #include <atomic>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "core/util/sha256.h"
@@ -89,6 +91,32 @@ class StudyServiceTest : public ::testing::Test {
     auto recording = service_->CreateRecording(admin_, request);
     EXPECT_TRUE(recording.ok()) << recording.status();
     return recording->id().value();
+  }
+
+  // Leases the next job of any type; nullopt when none is leasable.
+  std::optional<pb::LeaseJobResponse> Lease() {
+    pb::LeaseJobRequest request;
+    request.set_worker_id("w");
+    for (const char* type : {"ingest", "build-model", "fuse-mesh", "localize-recording", "map-gaze", "detect-rois",
+                             "project-rois"}) {
+      request.add_job_types(type);
+    }
+    auto lease = service_->LeaseJob(admin_, request);
+    EXPECT_TRUE(lease.ok()) << lease.status();
+    if (!lease.ok() || !lease->leased()) return std::nullopt;
+    return *lease;
+  }
+
+  // Completes a leased job as succeeded with `outputs`.
+  pb::Job Succeed(const pb::LeaseJobResponse& lease, const std::map<std::string, pb::BlobRef>& outputs) {
+    pb::CompleteJobRequest request;
+    *request.mutable_id() = lease.job().id();
+    request.set_lease_token(lease.lease_token());
+    request.set_succeeded(true);
+    for (const auto& [name, blob] : outputs) (*request.mutable_outputs())[name] = blob;
+    auto job = service_->CompleteJob(admin_, request);
+    EXPECT_TRUE(job.ok()) << job.status();
+    return job.ok() ? *job : pb::Job();
   }
 
   a3d::testing::TempDir dir_;
