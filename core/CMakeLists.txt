@@ -19,4 +19,8 @@ if(TARGET a3d_localization AND TARGET a3d_sim)
   a3d_test(NAME localizer_test
     SOURCES localization/localizer_test.cc slam/revisit_scan_testing.cc
     DEPS a3d_localization a3d_slam a3d_sim a3d_eval)
+  # Drives the IMU fill with the simulator's IMU model (core/sim/imu_model.h).
+  a3d_test(NAME inertial_fill_test
+    SOURCES localization/inertial_fill_test.cc
+    DEPS a3d_localization a3d_sim a3d_importers)
 endif()

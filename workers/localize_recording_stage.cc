@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/importers/detect.h"
+#include "core/localization/inertial_fill.h"
 #include "core/localization/sequence_localizer.h"
 #include "core/scan/tum_format.h"
 #include "core/slam/model.h"
@@ -211,12 +212,79 @@ std::vector<std::string> Warnings(size_t frames, double rate) {
 }
 
 std::string FramesCsv(const std::vector<FrameLocalization>& frames) {
-  std::string text = "timestamp_ns,status,inliers,matches,bridged\n";
+  std::string text = "timestamp_ns,status,inliers,matches,bridged,inertial\n";
   for (const FrameLocalization& frame : frames) {
     absl::StrAppend(&text, frame.timestamp_ns, ",", ToAbsl(localization::FrameStatusName(frame.status)), ",",
-                    frame.inliers, ",", frame.matches, ",", frame.bridged ? 1 : 0, "\n");
+                    frame.inliers, ",", frame.matches, ",", frame.bridged ? 1 : 0, ",", frame.inertial ? 1 : 0, "\n");
   }
   return text;
+}
+
+const ExtraStream* FindImuStream(const Recording& recording) {
+  for (const ExtraStream& stream : recording.streams) {
+    if (stream.name == "imu") return &stream;
+  }
+  return nullptr;
+}
+
+json CalibrationJson(const localization::ImuCalibration& c) {
+  const Eigen::AngleAxisd axis_angle(c.camera_from_imu);
+  const Eigen::Vector3d gyro_bias_deg_s = c.gyro_bias_rad_s * (180 / M_PI);
+  return {{"camera_from_imu_quaternion_wxyz",
+           {c.camera_from_imu.w(), c.camera_from_imu.x(), c.camera_from_imu.y(), c.camera_from_imu.z()}},
+          {"camera_from_imu_angle_deg", axis_angle.angle() * 180 / M_PI},
+          {"gyro_bias_deg_s", {gyro_bias_deg_s.x(), gyro_bias_deg_s.y(), gyro_bias_deg_s.z()}},
+          {"accel_bias_m_s2", {c.accel_bias_m_s2.x(), c.accel_bias_m_s2.y(), c.accel_bias_m_s2.z()}},
+          {"gravity_m_s2", c.gravity_world_m_s2.norm()},
+          {"rotation_windows", c.rotation_windows},
+          {"rotation_residual_deg_s", c.rotation_residual_deg_s},
+          {"rotation_excitation_deg_s", c.rotation_excitation_deg_s},
+          {"accel_windows", c.accel_windows},
+          {"accel_residual_m_s2", c.accel_residual_m_s2}};
+}
+
+json GapsJson(const std::vector<localization::InertialGap>& gaps) {
+  json out = json::array();
+  for (const localization::InertialGap& gap : gaps) {
+    json entry = {{"first_frame", gap.first_frame}, {"frames", gap.frames}, {"seconds", gap.seconds},
+                  {"filled", gap.filled}};
+    if (gap.filled) {
+      entry["end_rotation_mismatch_deg"] = gap.end_rotation_mismatch_deg;
+      entry["anchor_position_rms_m"] = gap.anchor_position_rms_m;
+    } else {
+      entry["reason"] = gap.reason;
+    }
+    out.push_back(entry);
+  }
+  return out;
+}
+
+// Fills what vision lost from the recording's IMU stream; the "imu" section of report.json.
+// An IMU that cannot be used is a warning, never a failed job: the vision poses stand.
+json FillFromImu(const Recording& recording, const LocalizeRecordingParameters& parameters,
+                 std::vector<FrameLocalization>* frames, std::vector<std::string>* warnings) {
+  const ExtraStream* stream = FindImuStream(recording);
+  if (!parameters.imu) return {{"used", false}, {"reason", "turned off (parameter imu=false)"}};
+  if (stream == nullptr) return {{"used", false}, {"reason", "the recording has no imu stream"}};
+  absl::StatusOr<localization::ImuSamples> samples = localization::ImuSamplesFromStream(*stream);
+  if (!samples.ok()) {
+    warnings->push_back(absl::StrCat("the IMU stream was not used: ", samples.status().message()));
+    return {{"used", false}, {"reason", std::string(samples.status().message())}};
+  }
+  json out = {{"samples", samples->samples.size()}, {"skipped_rows", samples->skipped_rows}};
+  absl::StatusOr<localization::InertialFillReport> report =
+      localization::FillLostFramesFromImu(frames, samples->samples, parameters.inertial);
+  if (!report.ok()) {
+    warnings->push_back(absl::StrCat("the IMU stream was not used: ", report.status().message()));
+    out["used"] = false;
+    out["reason"] = std::string(report.status().message());
+    return out;
+  }
+  out["used"] = true;
+  out["filled_frames"] = report->filled_frames;
+  out["gaps"] = GapsJson(report->gaps);
+  if (!report->gaps.empty()) out["calibration"] = CalibrationJson(report->calibration);
+  return out;
 }
 
 absl::StatusOr<Recording> ReadRecordingToLocalize(const StageContext& context, const std::string& format) {
@@ -239,13 +307,15 @@ absl::StatusOr<LocalizeRecordingParameters> LocalizeRecordingParametersFrom(cons
       p, {"model", "format", "tracking", "retrieval_candidates", "min_inliers", "tracking_min_inliers",
           "max_frames_per_anchor", "ransac_threshold_px", "ransac_iterations", "match_ratio", "max_features",
           "max_jump_m", "max_speed_m_s", "search_width_px", "fill_backwards", "correct_drift", "max_fill_frames",
-          "max_frames", "scan_id", "bridge_uncharted", "bridge_max_s"}));
+          "max_frames", "scan_id", "bridge_uncharted", "bridge_max_s", "imu", "imu_max_gap_s"}));
   LocalizeRecordingParameters out;
   A3D_ASSIGN_OR_RETURN(out.model, StringParameter(p, "model", ""));
   A3D_ASSIGN_OR_RETURN(out.format, StringParameter(p, "format", out.format));
   A3D_RETURN_IF_ERROR(ReadSequenceParameters(p, &out.sequence));
   A3D_RETURN_IF_ERROR(ReadLocalizerParameters(p, &out.sequence.localizer));
   A3D_ASSIGN_OR_RETURN(out.max_frames, IntParameterIn(p, "max_frames", 0, 0, 100'000'000));
+  A3D_ASSIGN_OR_RETURN(out.imu, BoolParameter(p, "imu", out.imu));
+  A3D_ASSIGN_OR_RETURN(out.inertial.max_gap_s, DoubleParameterIn(p, "imu_max_gap_s", out.inertial.max_gap_s, 0, 600));
   // scan_id chooses the model on the server (server/README.md); the stage only checks it.
   A3D_ASSIGN_OR_RETURN(const int64_t scan_id, IntParameter(p, "scan_id", 0));
   if (scan_id < 0) return absl::InvalidArgumentError("parameter 'scan_id' must be a scan id (> 0)");
@@ -276,8 +346,12 @@ absl::StatusOr<StageResult> RunLocalizeRecording(const StageContext& context) {
   if (!localizer.ok()) return Annotate(localizer.status(), absl::StrCat("model ", model_input->description));
   const double read_s = SecondsSince(start);
 
-  A3D_ASSIGN_OR_RETURN(const Localized localized,
-                       LocalizeFrames(context, recording, **localizer, parameters.max_frames));
+  A3D_ASSIGN_OR_RETURN(Localized localized, LocalizeFrames(context, recording, **localizer, parameters.max_frames));
+  context.progress.Report(0.95, "filling lost stretches from the IMU");
+  std::vector<std::string> imu_warnings;
+  const auto imu_start = StageClock::now();
+  const json imu = FillFromImu(recording, parameters, &localized.frames, &imu_warnings);
+  const double imu_s = SecondsSince(imu_start);
   context.progress.Report(0.96, "writing the trajectory");
   std::vector<TimedPose> poses;
   int counts[3] = {0, 0, 0};
@@ -312,16 +386,22 @@ absl::StatusOr<StageResult> RunLocalizeRecording(const StageContext& context) {
         {"keyframes", model->keyframes.size()},
         {"landmarks", model->landmarks.size()}}},
       {"scene_camera", {{"width", recording.scene_camera->width}, {"height", recording.scene_camera->height}}},
+      {"inertial", std::count_if(localized.frames.begin(), localized.frames.end(),
+                                 [](const FrameLocalization& frame) { return frame.inertial; })},
+      {"imu", imu},
       {"warnings", Warnings(frames, rate)},
-      {"timings_s", {{"read", read_s}, {"total", SecondsSince(start)}}}};
+      {"timings_s", {{"read", read_s}, {"imu", imu_s}, {"total", SecondsSince(start)}}}};
+  for (const std::string& warning : imu_warnings) report["warnings"].push_back(warning);
   A3D_RETURN_IF_ERROR(WriteFileAtomically(context.output_dir / "report.json", report.dump(2) + "\n"));
 
   StageResult result;
   result.summary = report;
   result.outputs = {{"trajectory", "camera_trajectory.txt"}, {"frames", "frames.csv"}, {"summary", "report.json"}};
   result.headline = absl::StrFormat(
-      "%d of %d frames localized (%.1f %%): %d tracked, %d relocalized, %d lost; %.1f frames/s%s", poses.size(), frames,
-      100 * rate, counts[0], counts[1], counts[2], report["frames_per_second"].get<double>(),
+      "%d of %d frames localized (%.1f %%): %d tracked (%d of them from the IMU), %d relocalized, %d lost; %.1f "
+      "frames/s%s",
+      poses.size(), frames, 100 * rate, counts[0], report["inertial"].get<int>(), counts[1], counts[2],
+      report["frames_per_second"].get<double>(),
       report["warnings"].empty() ? "" : "; warning: " + report["warnings"][0].get<std::string>());
   return result;
 }

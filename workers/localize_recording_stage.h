@@ -6,7 +6,7 @@
 // from the frame found again, drift of unconfirmed flow taken out). Writes
 //   camera_trajectory.txt  TUM, world_from_camera of the localized frames only (what
 //                          a3d-eval scores as localization/<P>/camera_trajectory.txt)
-//   frames.csv             timestamp_ns,status,inliers,matches for every frame
+//   frames.csv             timestamp_ns,status,inliers,matches,bridged,inertial per frame
 //   report.json            frames, tracked / relocalized / lost, localization_rate, frames
 //                          per second, decode seconds, the longest loss, the model, warnings
 // and returns them as outputs "trajectory", "frames" and "summary". A recording of another
@@ -22,12 +22,19 @@
 // max_frames_per_anchor (10), ransac_threshold_px (4), ransac_iterations (300), match_ratio
 // (0.8), max_features (1500), max_jump_m (0.5), max_speed_m_s (1.5), search_width_px (640),
 // fill_backwards (true), correct_drift (true), max_fill_frames (48), max_frames (0: all),
-// scan_id (read by the server only, to choose the model). Defaults are LocalizerOptions' and
-// SequenceLocalizerOptions'.
+// imu (true: fill lost stretches from the recording's "imu" stream when it has one,
+// core/localization/inertial_fill.h), imu_max_gap_s (10), scan_id (read by the server only,
+// to choose the model). Defaults are LocalizerOptions', SequenceLocalizerOptions' and
+// InertialFillOptions'.
+//
+// With an IMU stream, frames.csv gains `inertial` (1: filled from the IMU) and report.json an
+// "imu" section: whether it was used (or why not), the calibration it found and every lost
+// stretch with whether it was filled or why not. Without one the report says so.
 
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "core/localization/inertial_fill.h"
 #include "core/localization/sequence_localizer.h"
 #include "workers/stage.h"
 
@@ -38,6 +45,8 @@ struct LocalizeRecordingParameters {
   std::string format = "auto";
   localization::SequenceLocalizerOptions sequence;  // .localizer: the per-frame options
   int max_frames = 0;                               // 0: every frame
+  bool imu = true;                                  // fill lost stretches from the IMU stream
+  localization::InertialFillOptions inertial;
 };
 
 absl::StatusOr<LocalizeRecordingParameters> LocalizeRecordingParametersFrom(const nlohmann::json& parameters);

@@ -21,6 +21,8 @@
 #include "core/scan/scan_reader.h"
 #include "core/scan/tum_format.h"
 #include "core/sim/generator.h"
+#include "core/sim/imu_model.h"
+#include "core/sim/trajectories.h"
 #include "core/slam/model_builder.h"
 #include "core/slam/revisit_scan_testing.h"
 #include "tests/support/test_support.h"
@@ -37,7 +39,7 @@ constexpr int kRecordingFrames = 90;
 // A neutral recording in `dir` whose scene video is `frames` (BGR, all one size) at the
 // given times, seen through `camera`; gaze at the image centre with every frame.
 void WriteRecording(const fs::path& dir, const std::vector<cv::Mat>& frames, const std::vector<int64_t>& timestamps_ns,
-                    const Camera& camera) {
+                    const Camera& camera, std::vector<ExtraStream> streams = {}) {
   const fs::path clip = dir.parent_path() / (dir.filename().string() + "_clip.avi");
   cv::VideoWriter writer(clip.string(), cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 15.0, frames.front().size());
   ASSERT_TRUE(writer.isOpened()) << clip;
@@ -51,6 +53,7 @@ void WriteRecording(const fs::path& dir, const std::vector<cv::Mat>& frames, con
   recording.scene_video.height = camera.height;
   recording.scene_video.video_path = clip;
   recording.scene_video.frame_timestamps_ns = timestamps_ns;
+  recording.streams = std::move(streams);
   for (const int64_t t : timestamps_ns) {
     GazeSample sample;
     sample.timestamp_ns = t;
@@ -73,6 +76,59 @@ double Median(std::vector<double> values) {
   if (values.empty()) return 1e9;
   std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
   return values[values.size() / 2];
+}
+
+void ExpectBlankStretchFilledFromImu(const fs::path& dir, const RgbdScan& scan,
+                                     const std::map<int64_t, Eigen::Vector3d>& built) {
+  constexpr int kBlankFrames = 20;
+  const absl::StatusOr<std::vector<TimedPose>> truth = ReadTumTrajectory(dir / "sim" / "groundtruth" / "scan_trajectory.txt");
+  ASSERT_TRUE(truth.ok()) << truth.status();
+  std::vector<cv::Mat> frames;
+  std::vector<int64_t> timestamps;
+  const int count = static_cast<int>(scan.frames.size());
+  const int blank_first = count / 2 - kBlankFrames / 2;
+  for (int i = 0; i < count; ++i) {
+    cv::Mat frame = cv::imread((scan.root / scan.frames[i].rgb_path).string(), cv::IMREAD_COLOR);
+    if (i >= blank_first && i < blank_first + kBlankFrames) frame.setTo(cv::Scalar(128, 128, 128));
+    frames.push_back(frame);
+    timestamps.push_back(scan.frames[i].timestamp_ns);
+  }
+  sim::ImuOptions imu;
+  imu.seed = 11;
+  WriteRecording(dir / "blank", frames, timestamps, scan.camera,
+                 {sim::SimulateImu(imu, sim::PoseTrack(*truth), timestamps.front() - 100'000'000, timestamps.back())});
+  const absl::StatusOr<StageResult> vision_only = RunStage(
+      "localize-recording", ContextFor(dir / "blank", dir / "out_blank_vision", {{"model", "../build"}, {"imu", false}}));
+  ASSERT_TRUE(vision_only.ok()) << vision_only.status();
+  EXPECT_GE(vision_only->summary["lost"].get<int>(), kBlankFrames) << "a blank frame cannot be localized";
+  EXPECT_EQ(vision_only->summary["imu"]["reason"], "turned off (parameter imu=false)");
+
+  const absl::StatusOr<StageResult> result =
+      RunStage("localize-recording", ContextFor(dir / "blank", dir / "out_blank", {{"model", "../build"}}));
+  ASSERT_TRUE(result.ok()) << result.status();
+  const nlohmann::json& report = result->summary;
+  std::cout << "imu: " << report["imu"].dump() << "\n";
+  ASSERT_EQ(report["imu"]["used"], true) << report["imu"].dump();
+  EXPECT_EQ(report["lost"].get<int>() + report["inertial"].get<int>(), vision_only->summary["lost"].get<int>());
+  EXPECT_GE(report["inertial"].get<int>(), kBlankFrames);
+  EXPECT_LT(report["imu"]["calibration"]["gravity_m_s2"].get<double>(), 10.3);
+  EXPECT_GT(report["imu"]["calibration"]["gravity_m_s2"].get<double>(), 9.3);
+  EXPECT_THAT(result->headline, HasSubstr("of them from the IMU"));
+  const absl::StatusOr<std::vector<TimedPose>> trajectory = ReadTumTrajectory(dir / "out_blank" / "camera_trajectory.txt");
+  ASSERT_TRUE(trajectory.ok()) << trajectory.status();
+  std::vector<double> blank_differences_m;
+  for (const TimedPose& pose : *trajectory) {
+    const int64_t t = pose.timestamp_ns;
+    if (t < timestamps[blank_first] || t >= timestamps[blank_first + kBlankFrames]) continue;
+    if (auto it = built.find(t); it != built.end()) {
+      blank_differences_m.push_back((it->second - pose.world_from_camera.translation).norm());
+    }
+  }
+  ASSERT_GE(blank_differences_m.size(), kBlankFrames / 2u) << "the builder localized the blanked frames' originals";
+  EXPECT_LT(*std::max_element(blank_differences_m.begin(), blank_differences_m.end()), 0.05)
+      << "filled frames where the builder put the same frames (before blanking)";
+  const std::string frames_csv = testing::ReadTextFile(dir / "out_blank" / "frames.csv");
+  EXPECT_THAT(frames_csv, HasSubstr(",tracked,0,0,0,1\n")) << "filled frames: tracked, no inliers, inertial";
 }
 
 TEST(LocalizeRecordingStage, LocalizesTheScannedAisleAndNothingOfAnotherPlace) {
@@ -124,10 +180,17 @@ TEST(LocalizeRecordingStage, LocalizesTheScannedAisleAndNothingOfAnotherPlace) {
   EXPECT_GE(differences_m.size(), trajectory->size() - 2);
   EXPECT_LT(Median(differences_m), 0.02) << "where the builder put the same frames";
   const std::string frames_csv = testing::ReadTextFile(dir / "out" / "frames.csv");
-  EXPECT_THAT(frames_csv, ::testing::StartsWith("timestamp_ns,status,inliers,matches,bridged\n"));
+  EXPECT_THAT(frames_csv, ::testing::StartsWith("timestamp_ns,status,inliers,matches,bridged,inertial\n"));
   EXPECT_EQ(std::count(frames_csv.begin(), frames_csv.end(), '\n'), kRecordingFrames + 1);
   ASSERT_EQ(result->outputs.size(), 3u);
   EXPECT_EQ(result->outputs[0], (std::pair<std::string, fs::path>("trajectory", "camera_trajectory.txt")));
+  EXPECT_EQ(report["imu"]["used"], false);
+  EXPECT_EQ(report["imu"]["reason"], "the recording has no imu stream");
+
+  // The whole scan as a recording with the scanner's IMU (simulated from its true path) and
+  // kBlankFrames frames in the middle blanked, a view the scan never had: vision loses them,
+  // the IMU fills them, close to where the builder put those frames.
+  ExpectBlankStretchFilledFromImu(dir.path(), *scan, built);
 
   // Another place: textured noise, 20 frames. It completes, localizes nothing, invents nothing.
   cv::RNG random(7);

@@ -141,6 +141,7 @@ struct FrameLocalization {
   // taken back out of the frames in between (SequenceLocalizer does).
   std::optional<Rigid3d> flow_world_from_camera;
   bool bridged = false;             // tracked on triangulated corners, not the model's landmarks
+  bool inertial = false;            // filled from the IMU between localized frames (inertial_fill.h)
 };
 
 // The features a full search extracts: SIFT on the frame shrunk by the whole factor that

@@ -24,6 +24,7 @@
 #include "core/scan/tum_format.h"
 #include "core/sim/depth_model.h"
 #include "core/sim/eda_model.h"
+#include "core/sim/imu_model.h"
 #include "core/sim/eye_model.h"
 #include "core/sim/previews.h"
 #include "core/sim/renderer.h"
@@ -425,6 +426,11 @@ absl::StatusOr<EtgResult> WriteParticipant(Context& ctx, int index) {
   EdaOptions eda;
   eda.seed = participant.seed;
   recording.streams.push_back(SimulateEda(eda, start, end, stimuli));
+  if (etg.imu.rate_hz > 0) {
+    ImuOptions imu = etg.imu;
+    imu.seed = participant.seed;
+    recording.streams.push_back(SimulateImu(imu, plan.head, start, end));
+  }
   const fs::path video = ctx.dir / ".work" / (result.name + ".mp4");
   fs::create_directories(video.parent_path());
   const auto video_start = std::chrono::steady_clock::now();

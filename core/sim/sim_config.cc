@@ -63,6 +63,10 @@ std::map<std::string, Section> Sections(SimConfig* c) {
         {"sensor_noise", Set(&c->etg.sensor_noise)}, {"supersampling", Set(&c->etg.supersampling)},
         {"gaze_noise_deg", Set(&c->etg.gaze_noise_deg)}, {"gaze_bias_yaw_deg", Set(&c->etg.gaze_bias_yaw_deg)},
         {"gaze_bias_pitch_deg", Set(&c->etg.gaze_bias_pitch_deg)},
+        {"imu_rate_hz", Set(&c->etg.imu.rate_hz)}, {"imu_gyro_noise_deg_s", Set(&c->etg.imu.gyro_noise_deg_s)},
+        {"imu_gyro_bias_deg_s", Set(&c->etg.imu.gyro_bias_deg_s)}, {"imu_accel_noise_g", Set(&c->etg.imu.accel_noise_g)},
+        {"imu_accel_bias_g", Set(&c->etg.imu.accel_bias_g)},
+        {"imu_camera_pitch_down_deg", Set(&c->etg.imu.camera_pitch_down_deg)},
         {"targets", Set(&c->etg.participant.targets)}, {"dwell_s", Set(&c->etg.participant.dwell_s)},
         {"walk_speed_m_s", Set(&c->etg.participant.walk_speed_m_s)},
         {"distractors_per_target", Set(&c->etg.participant.distractors_per_target)}}},
@@ -108,6 +112,7 @@ absl::Status SimConfig::Validate() const {
   A3D_RETURN_IF_ERROR(scan_path.Validate());
   A3D_RETURN_IF_ERROR(depth.Validate());
   A3D_RETURN_IF_ERROR(etg.participant.Validate());
+  A3D_RETURN_IF_ERROR(Annotate(etg.imu.Validate(), "etg.imu_*"));
   A3D_RETURN_IF_ERROR(Annotate(scan.camera.Validate(), "scan camera"));
   A3D_RETURN_IF_ERROR(Annotate(hd.camera.Validate(), "hd camera"));
   A3D_RETURN_IF_ERROR(Annotate(etg.camera.Validate(), "etg camera"));

@@ -12,6 +12,7 @@
 #include "core/camera/camera.h"
 #include "core/geometry/rigid3.h"
 #include "core/sim/depth_model.h"
+#include "core/sim/imu_model.h"
 #include "core/sim/scene_builder.h"
 #include "core/sim/trajectories.h"
 
@@ -47,6 +48,7 @@ struct EtgConfig {
   double gaze_noise_deg = 0.25;
   double gaze_bias_yaw_deg = 0.4;
   double gaze_bias_pitch_deg = -0.3;
+  ImuOptions imu;  // the glasses' gyroscope and accelerometer (core/sim/imu_model.h)
   ParticipantOptions participant;
 };
 

@@ -51,6 +51,8 @@ TEST(SimConfig, ImpossibleValuesAreRejectedBeforeRendering) {
   EXPECT_THAT(std::string(with({{"shop", {{"aisles", 5}}}}).message()), HasSubstr("room width"));
   EXPECT_THAT(std::string(with({{"etg", {{"targets", 0}}}}).message()), HasSubstr("targets"));
   EXPECT_THAT(std::string(with({{"etg", {{"gaze_noise_deg", -1}}}}).message()), HasSubstr("etg.gaze_noise_deg"));
+  EXPECT_THAT(std::string(with({{"etg", {{"imu_accel_bias_g", -1}}}}).message()),
+              HasSubstr("etg.imu_*: ImuOptions.accel_bias_g is -1"));
 }
 
 TEST(SimConfig, GazeErrorCanBeTurnedOff) {

@@ -1,0 +1,628 @@
+#include "core/localization/inertial_fill.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <optional>
+
+#include <Eigen/Dense>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "core/util/status.h"
+
+namespace a3d::localization {
+namespace {
+
+constexpr double kDegPerRad = 180.0 / M_PI;
+constexpr double kStandardGravityMS2 = 9.80665;
+constexpr int kMinRotationWindows = 20;
+constexpr int kMinAccelWindows = 20;
+// A calibration window may span at most this many times its nominal length in time (a pause
+// in the video would otherwise pair a long interval with a short one).
+constexpr double kMaxWindowStretch = 1.5;
+// Outliers of the calibration fits: residuals beyond this many times the median.
+constexpr double kOutlierFactor = 3.0;
+// The accelerometer bias is drawn toward 0 with this weight (rows in m/s^2): where the head
+// never tilted, bias and gravity cannot be told apart and the bias stays near 0.
+constexpr double kAccelBiasPriorWeight = 0.1;
+
+double Seconds(int64_t ns) { return 1e-9 * static_cast<double>(ns); }
+
+Eigen::Vector3d RotationVector(const Eigen::Quaterniond& q) {
+  Eigen::Quaterniond unit = q.normalized();
+  if (unit.w() < 0) unit.coeffs() *= -1;  // the shorter way round
+  const Eigen::AngleAxisd axis_angle(unit);
+  return axis_angle.axis() * axis_angle.angle();
+}
+
+Eigen::Quaterniond RotationFromVector(const Eigen::Vector3d& v) {
+  const double angle = v.norm();
+  if (angle < 1e-15) return Eigen::Quaterniond::Identity();
+  return Eigen::Quaterniond(Eigen::AngleAxisd(angle, v / angle));
+}
+
+// Calibration and anchors use what vision localized, never a frame this fill made.
+bool IsVisionPose(const FrameLocalization& frame) { return frame.status != FrameStatus::kLost && !frame.inertial; }
+
+// Rotations by slerp between samples (ascending times).
+class OrientationTrack {
+ public:
+  void Add(int64_t t_ns, const Eigen::Quaterniond& q) { samples_.push_back({t_ns, q}); }
+  Eigen::Quaterniond At(int64_t t_ns) const {
+    auto after = std::lower_bound(samples_.begin(), samples_.end(), t_ns,
+                                  [](const Sample& s, int64_t t) { return s.t_ns < t; });
+    if (after == samples_.begin()) return samples_.front().q;
+    if (after == samples_.end()) return samples_.back().q;
+    const Sample& before = *(after - 1);
+    const double s = Seconds(t_ns - before.t_ns) / Seconds(after->t_ns - before.t_ns);
+    return before.q.slerp(s, after->q);
+  }
+
+ private:
+  struct Sample {
+    int64_t t_ns;
+    Eigen::Quaterniond q;
+  };
+  std::vector<Sample> samples_;
+};
+
+// Index of the first sample at or after t: the sample whose interval (previous, this] holds t.
+size_t CoveringSample(const std::vector<ImuSample>& imu, int64_t t_ns) {
+  return std::lower_bound(imu.begin(), imu.end(), t_ns,
+                          [](const ImuSample& s, int64_t t) { return s.timestamp_ns < t; }) -
+         imu.begin();
+}
+
+// True when the samples cover [t0, t1] with no interval longer than max_interval_s.
+bool ImuCovers(const std::vector<ImuSample>& imu, int64_t t0_ns, int64_t t1_ns, double max_interval_s) {
+  if (imu.size() < 2 || imu.front().timestamp_ns > t0_ns || imu.back().timestamp_ns < t1_ns) return false;
+  for (size_t j = std::max<size_t>(CoveringSample(imu, t0_ns), 1); j < imu.size(); ++j) {
+    if (Seconds(imu[j].timestamp_ns - imu[j - 1].timestamp_ns) > max_interval_s) return false;
+    if (imu[j - 1].timestamp_ns >= t1_ns) break;
+  }
+  return true;
+}
+
+// Mean angular velocity (IMU axes) over (t0, t1]; the samples cover the interval.
+Eigen::Vector3d MeanGyro(const std::vector<ImuSample>& imu, int64_t t0_ns, int64_t t1_ns) {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (size_t j = std::max<size_t>(CoveringSample(imu, t0_ns), 1); j < imu.size(); ++j) {
+    const int64_t begin = std::max(imu[j - 1].timestamp_ns, t0_ns);
+    const int64_t end = std::min(imu[j].timestamp_ns, t1_ns);
+    if (end > begin) sum += imu[j].gyro_rad_s * Seconds(end - begin);
+    if (imu[j].timestamp_ns >= t1_ns) break;
+  }
+  return sum / Seconds(t1_ns - t0_ns);
+}
+
+// Specific force at t, linear between samples.
+Eigen::Vector3d AccelAt(const std::vector<ImuSample>& imu, int64_t t_ns) {
+  const size_t j = CoveringSample(imu, t_ns);
+  if (j == 0) return imu.front().accel_m_s2;
+  if (j >= imu.size()) return imu.back().accel_m_s2;
+  const double s = Seconds(t_ns - imu[j - 1].timestamp_ns) / Seconds(imu[j].timestamp_ns - imu[j - 1].timestamp_ns);
+  return (1 - s) * imu[j - 1].accel_m_s2 + s * imu[j].accel_m_s2;
+}
+
+// Times from t_start through the last query: the queries and the IMU sample times between.
+std::vector<int64_t> IntegrationGrid(const std::vector<ImuSample>& imu, int64_t t_start_ns,
+                                     const std::vector<int64_t>& queries_ns) {
+  std::vector<int64_t> grid = queries_ns;
+  grid.push_back(t_start_ns);
+  const int64_t t_end = *std::max_element(grid.begin(), grid.end());
+  for (size_t j = CoveringSample(imu, t_start_ns); j < imu.size() && imu[j].timestamp_ns < t_end; ++j) {
+    grid.push_back(imu[j].timestamp_ns);
+  }
+  std::sort(grid.begin(), grid.end());
+  grid.erase(std::unique(grid.begin(), grid.end()), grid.end());
+  return grid;
+}
+
+// The double integrals from t_start, at each query (ascending, >= t_start), of the world
+// acceleration that the accelerometer reads (rotated by orientation(t) * camera_from_imu,
+// after subtracting accel_bias; gravity not added) and of the rotation that multiplies the
+// bias (for the bias's least squares). Midpoint rule between grid points.
+struct DoubleIntegrals {
+  std::vector<Eigen::Vector3d> force;
+  std::vector<Eigen::Matrix3d> rotation;
+};
+
+template <typename OrientationFn>
+DoubleIntegrals IntegrateTwice(const std::vector<ImuSample>& imu, const Eigen::Quaterniond& camera_from_imu,
+                               const Eigen::Vector3d& accel_bias, int64_t t_start_ns,
+                               const std::vector<int64_t>& queries_ns, const OrientationFn& orientation) {
+  const std::vector<int64_t> grid = IntegrationGrid(imu, t_start_ns, queries_ns);
+  DoubleIntegrals out;
+  out.force.reserve(queries_ns.size());
+  out.rotation.reserve(queries_ns.size());
+  Eigen::Vector3d position = Eigen::Vector3d::Zero(), velocity = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d position_m = Eigen::Matrix3d::Zero(), velocity_m = Eigen::Matrix3d::Zero();
+  size_t next_query = 0;
+  auto emit = [&](int64_t t_ns) {
+    while (next_query < queries_ns.size() && queries_ns[next_query] == t_ns) {
+      out.force.push_back(position);
+      out.rotation.push_back(position_m);
+      ++next_query;
+    }
+  };
+  emit(grid.front());
+  for (size_t g = 1; g < grid.size(); ++g) {
+    const double dt = Seconds(grid[g] - grid[g - 1]);
+    const int64_t mid_ns = grid[g - 1] + (grid[g] - grid[g - 1]) / 2;
+    const Eigen::Matrix3d world_from_imu = (orientation(mid_ns) * camera_from_imu).toRotationMatrix();
+    const Eigen::Vector3d accel = world_from_imu * (AccelAt(imu, mid_ns) - accel_bias);
+    position += velocity * dt + 0.5 * accel * dt * dt;
+    velocity += accel * dt;
+    position_m += velocity_m * dt + 0.5 * world_from_imu * dt * dt;
+    velocity_m += world_from_imu * dt;
+    emit(grid[g]);
+  }
+  return out;
+}
+
+double MedianFrameIntervalS(const std::vector<FrameLocalization>& frames) {
+  std::vector<int64_t> intervals;
+  for (size_t i = 1; i < frames.size(); ++i) intervals.push_back(frames[i].timestamp_ns - frames[i - 1].timestamp_ns);
+  if (intervals.empty()) return 0;
+  std::nth_element(intervals.begin(), intervals.begin() + intervals.size() / 2, intervals.end());
+  return Seconds(intervals[intervals.size() / 2]);
+}
+
+// True when frames [first, last] are all localized.
+bool AllLocalized(const std::vector<FrameLocalization>& frames, size_t first, size_t last) {
+  for (size_t i = first; i <= last; ++i) {
+    if (!IsVisionPose(frames[i])) return false;
+  }
+  return true;
+}
+
+double Median(std::vector<double> values) {
+  if (values.empty()) return 0;
+  std::nth_element(values.begin(), values.begin() + values.size() / 2, values.end());
+  return values[values.size() / 2];
+}
+
+// ---------------------------------------------------------------- rotation calibration
+struct RatePair {
+  Eigen::Vector3d gyro;    // IMU axes, rad/s
+  Eigen::Vector3d vision;  // camera axes, rad/s
+};
+
+struct RotationFit {
+  Eigen::Quaterniond camera_from_imu;
+  Eigen::Vector3d gyro_bias;
+  std::vector<double> residuals;  // rad/s, per pair
+};
+
+// vision = R (gyro - bias): Kabsch on the centred clouds, then the bias from the means.
+RotationFit FitRotation(const std::vector<RatePair>& pairs) {
+  Eigen::Vector3d gyro_mean = Eigen::Vector3d::Zero(), vision_mean = Eigen::Vector3d::Zero();
+  for (const RatePair& p : pairs) {
+    gyro_mean += p.gyro;
+    vision_mean += p.vision;
+  }
+  gyro_mean /= pairs.size();
+  vision_mean /= pairs.size();
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
+  for (const RatePair& p : pairs) covariance += (p.gyro - gyro_mean) * (p.vision - vision_mean).transpose();
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(covariance, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+  d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1 : 1;
+  const Eigen::Matrix3d rotation = svd.matrixV() * d * svd.matrixU().transpose();
+  RotationFit fit;
+  fit.camera_from_imu = Eigen::Quaterniond(rotation).normalized();
+  fit.gyro_bias = gyro_mean - rotation.transpose() * vision_mean;
+  for (const RatePair& p : pairs) fit.residuals.push_back((p.vision - rotation * (p.gyro - fit.gyro_bias)).norm());
+  return fit;
+}
+
+double SecondLargestSpread(const std::vector<RatePair>& pairs) {
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const RatePair& p : pairs) mean += p.gyro;
+  mean /= pairs.size();
+  Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
+  for (const RatePair& p : pairs) covariance += (p.gyro - mean) * (p.gyro - mean).transpose();
+  covariance /= pairs.size();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(covariance);
+  return std::sqrt(std::max(0.0, eigen.eigenvalues()[1]));  // ascending: [1] is the middle one
+}
+
+std::vector<RatePair> RatePairs(const std::vector<FrameLocalization>& frames, const std::vector<ImuSample>& imu,
+                                const InertialFillOptions& options, double frame_interval_s) {
+  std::vector<RatePair> pairs;
+  const size_t w = std::max(1, options.rotation_window_frames);
+  for (size_t k = 0; k + w < frames.size(); ++k) {
+    if (!AllLocalized(frames, k, k + w)) continue;
+    const int64_t t0 = frames[k].timestamp_ns, t1 = frames[k + w].timestamp_ns;
+    if (Seconds(t1 - t0) > kMaxWindowStretch * w * frame_interval_s) continue;
+    if (!ImuCovers(imu, t0, t1, options.max_imu_interval_s)) continue;
+    const Eigen::Quaterniond relative =
+        frames[k].world_from_camera.rotation.inverse() * frames[k + w].world_from_camera.rotation;
+    pairs.push_back({MeanGyro(imu, t0, t1), RotationVector(relative) / Seconds(t1 - t0)});
+  }
+  return pairs;
+}
+
+absl::Status CalibrateRotation(const std::vector<FrameLocalization>& frames, const std::vector<ImuSample>& imu,
+                               const InertialFillOptions& options, double frame_interval_s, ImuCalibration* out) {
+  std::vector<RatePair> pairs = RatePairs(frames, imu, options, frame_interval_s);
+  if (static_cast<int>(pairs.size()) < kMinRotationWindows) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "too few localized frames overlap the IMU stream to calibrate it (", pairs.size(), " windows of ",
+        options.rotation_window_frames, " frames, ", kMinRotationWindows, " needed)"));
+  }
+  out->rotation_excitation_deg_s = kDegPerRad * SecondLargestSpread(pairs);
+  if (out->rotation_excitation_deg_s < options.min_rotation_excitation_deg_s) {
+    return absl::FailedPreconditionError(absl::StrFormat(
+        "the head hardly turned while localized (angular velocities spread %.1f deg/s about their second axis, "
+        "%.1f needed): the IMU's rotation to the scene camera cannot be determined",
+        out->rotation_excitation_deg_s, options.min_rotation_excitation_deg_s));
+  }
+  RotationFit fit = FitRotation(pairs);
+  const double cutoff = kOutlierFactor * Median(fit.residuals);
+  std::vector<RatePair> inliers;
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    if (fit.residuals[i] <= cutoff) inliers.push_back(pairs[i]);
+  }
+  if (static_cast<int>(inliers.size()) >= kMinRotationWindows) fit = FitRotation(inliers);
+  double sum_squares = 0;
+  for (double r : fit.residuals) sum_squares += r * r;
+  out->camera_from_imu = fit.camera_from_imu;
+  out->gyro_bias_rad_s = fit.gyro_bias;
+  out->rotation_windows = static_cast<int>(fit.residuals.size());
+  out->rotation_residual_deg_s = kDegPerRad * std::sqrt(sum_squares / fit.residuals.size());
+  if (out->rotation_residual_deg_s > options.max_rotation_residual_deg_s) {
+    return absl::FailedPreconditionError(absl::StrFormat(
+        "the gyroscope does not follow the localized frames (RMS difference %.1f deg/s after the fit, at most %.1f): "
+        "is the IMU stream of this recording, on the video's clock?",
+        out->rotation_residual_deg_s, options.max_rotation_residual_deg_s));
+  }
+  return absl::OkStatus();
+}
+
+// ---------------------------------------------------------------- gravity and accel bias
+// One window: the second difference of the localized positions at (first, middle, last)
+// against that of the accelerometer's double integral. Rows of A x = b with
+// x = (gravity_world, accel_bias), in m/s^2.
+struct AccelRows {
+  Eigen::Matrix<double, 3, 6> a;
+  Eigen::Vector3d b;
+};
+
+std::optional<AccelRows> AccelWindow(const std::vector<FrameLocalization>& frames, const std::vector<ImuSample>& imu,
+                                     const Eigen::Quaterniond& camera_from_imu, size_t first, size_t middle,
+                                     size_t last) {
+  OrientationTrack vision;
+  for (size_t i = first; i <= last; ++i) vision.Add(frames[i].timestamp_ns, frames[i].world_from_camera.rotation);
+  const int64_t t0 = frames[first].timestamp_ns;
+  const DoubleIntegrals integrals =
+      IntegrateTwice(imu, camera_from_imu, Eigen::Vector3d::Zero(), t0,
+                     {frames[middle].timestamp_ns, frames[last].timestamp_ns},
+                     [&](int64_t t) { return vision.At(t); });
+  const double tau1 = Seconds(frames[middle].timestamp_ns - t0), tau2 = Seconds(frames[last].timestamp_ns - t0);
+  // D[x] = (x(tau2) - x(0)) / tau2 - (x(tau1) - x(0)) / tau1 removes position and velocity;
+  // D[tau^2 / 2] = (tau2 - tau1) / 2. Rows divided by it, so they read as accelerations.
+  const double scale = 0.5 * (tau2 - tau1);
+  const Eigen::Vector3d& p0 = frames[first].world_from_camera.translation;
+  const Eigen::Vector3d d_position = (frames[last].world_from_camera.translation - p0) / tau2 -
+                                     (frames[middle].world_from_camera.translation - p0) / tau1;
+  const Eigen::Vector3d d_force = integrals.force[1] / tau2 - integrals.force[0] / tau1;
+  const Eigen::Matrix3d d_rotation = integrals.rotation[1] / tau2 - integrals.rotation[0] / tau1;
+  // p = p0 + v tau + F(tau) - B(tau) bias + tau^2 / 2 gravity.
+  AccelRows rows;
+  rows.a.leftCols<3>() = Eigen::Matrix3d::Identity();
+  rows.a.rightCols<3>() = -d_rotation / scale;
+  rows.b = (d_position - d_force) / scale;
+  return rows;
+}
+
+struct AccelFit {
+  Eigen::Vector3d gravity, bias;
+  std::vector<double> residuals;
+};
+
+AccelFit SolveAccel(const std::vector<AccelRows>& windows) {
+  Eigen::MatrixXd a(3 * windows.size() + 3, 6);
+  Eigen::VectorXd b(3 * windows.size() + 3);
+  for (size_t i = 0; i < windows.size(); ++i) {
+    a.middleRows<3>(3 * i) = windows[i].a;
+    b.segment<3>(3 * i) = windows[i].b;
+  }
+  a.bottomRows<3>().setZero();
+  a.bottomRightCorner<3, 3>() = kAccelBiasPriorWeight * Eigen::Matrix3d::Identity();
+  b.tail<3>().setZero();
+  const Eigen::VectorXd x = a.colPivHouseholderQr().solve(b);
+  AccelFit fit;
+  fit.gravity = x.head<3>();
+  fit.bias = x.tail<3>();
+  for (const AccelRows& w : windows) fit.residuals.push_back((w.a * x - w.b).norm());
+  return fit;
+}
+
+absl::Status CalibrateAccelerometer(const std::vector<FrameLocalization>& frames, const std::vector<ImuSample>& imu,
+                                    const InertialFillOptions& options, double frame_interval_s,
+                                    ImuCalibration* out) {
+  const size_t half = std::max<size_t>(1, std::lround(0.5 * options.accel_window_s / frame_interval_s));
+  std::vector<AccelRows> windows;
+  for (size_t first = 0; first + 2 * half < frames.size(); first += std::max<size_t>(1, half / 2)) {
+    const size_t middle = first + half, last = first + 2 * half;
+    if (!AllLocalized(frames, first, last)) continue;
+    if (Seconds(frames[last].timestamp_ns - frames[first].timestamp_ns) >
+        kMaxWindowStretch * 2 * half * frame_interval_s) {
+      continue;
+    }
+    if (!ImuCovers(imu, frames[first].timestamp_ns, frames[last].timestamp_ns, options.max_imu_interval_s)) continue;
+    if (std::optional<AccelRows> rows = AccelWindow(frames, imu, out->camera_from_imu, first, middle, last)) {
+      windows.push_back(*rows);
+    }
+  }
+  if (static_cast<int>(windows.size()) < kMinAccelWindows) {
+    return absl::FailedPreconditionError(absl::StrCat("too few localized stretches of ", options.accel_window_s,
+                                                      " s to calibrate the accelerometer (", windows.size(), ", ",
+                                                      kMinAccelWindows, " needed)"));
+  }
+  AccelFit fit = SolveAccel(windows);
+  const double cutoff = kOutlierFactor * Median(fit.residuals);
+  std::vector<AccelRows> inliers;
+  for (size_t i = 0; i < windows.size(); ++i) {
+    if (fit.residuals[i] <= cutoff) inliers.push_back(windows[i]);
+  }
+  if (static_cast<int>(inliers.size()) >= kMinAccelWindows) fit = SolveAccel(inliers);
+  double sum_squares = 0;
+  for (double r : fit.residuals) sum_squares += r * r;
+  out->gravity_world_m_s2 = fit.gravity;
+  out->accel_bias_m_s2 = fit.bias;
+  out->accel_windows = static_cast<int>(fit.residuals.size());
+  out->accel_residual_m_s2 = std::sqrt(sum_squares / fit.residuals.size());
+  const double gravity_error = std::abs(fit.gravity.norm() / kStandardGravityMS2 - 1);
+  if (gravity_error > options.max_gravity_error_ratio) {
+    return absl::FailedPreconditionError(absl::StrFormat(
+        "gravity from the accelerometer and the localized frames comes out %.2f m/s^2, not 9.81: the accelerometer "
+        "does not follow the frames (a scale or unit error, or a model that is not metric?)",
+        fit.gravity.norm()));
+  }
+  return absl::OkStatus();
+}
+
+// ---------------------------------------------------------------- one gap
+struct Anchors {
+  std::vector<size_t> before;  // ascending
+  std::vector<size_t> after;   // ascending
+};
+
+Anchors FindAnchors(const std::vector<FrameLocalization>& frames, size_t frame_before, size_t frame_after,
+                    double window_s) {
+  Anchors anchors;
+  for (size_t i = frame_before + 1; i-- > 0;) {
+    if (!IsVisionPose(frames[i]) ||
+        Seconds(frames[frame_before].timestamp_ns - frames[i].timestamp_ns) > window_s) {
+      break;
+    }
+    anchors.before.insert(anchors.before.begin(), i);
+  }
+  for (size_t i = frame_after; i < frames.size(); ++i) {
+    if (!IsVisionPose(frames[i]) || Seconds(frames[i].timestamp_ns - frames[frame_after].timestamp_ns) > window_s) {
+      break;
+    }
+    anchors.after.push_back(i);
+  }
+  return anchors;
+}
+
+// The gyroscope from the frame before to the frame after, corrected (in proportion to time,
+// about world axes) onto the frame after's orientation. Returns the correction's angle.
+double PropagateOrientation(const std::vector<FrameLocalization>& frames, const std::vector<ImuSample>& imu,
+                            const ImuCalibration& calibration, size_t frame_before, size_t frame_after,
+                            OrientationTrack* track) {
+  const int64_t t_a = frames[frame_before].timestamp_ns, t_b = frames[frame_after].timestamp_ns;
+  std::vector<std::pair<int64_t, Eigen::Quaterniond>> predicted = {{t_a, frames[frame_before].world_from_camera.rotation}};
+  std::vector<int64_t> grid;
+  for (size_t j = CoveringSample(imu, t_a); j < imu.size() && imu[j].timestamp_ns < t_b; ++j) {
+    if (imu[j].timestamp_ns > t_a) grid.push_back(imu[j].timestamp_ns);
+  }
+  grid.push_back(t_b);
+  Eigen::Quaterniond rotation = predicted.front().second;
+  int64_t t_prev = t_a;
+  for (int64_t t : grid) {
+    const size_t j = CoveringSample(imu, t);
+    const Eigen::Vector3d omega_camera = calibration.camera_from_imu * (imu[j].gyro_rad_s - calibration.gyro_bias_rad_s);
+    rotation = (rotation * RotationFromVector(omega_camera * Seconds(t - t_prev))).normalized();
+    predicted.push_back({t, rotation});
+    t_prev = t;
+  }
+  const Eigen::Vector3d correction =
+      RotationVector(frames[frame_after].world_from_camera.rotation * predicted.back().second.inverse());
+  const double span_s = Seconds(t_b - t_a);
+  for (const auto& [t, q] : predicted) {
+    track->Add(t, (RotationFromVector(correction * (Seconds(t - t_a) / span_s)) * q).normalized());
+  }
+  return kDegPerRad * correction.norm();
+}
+
+// Fills frames (frame_before, frame_after) exclusive, or says why not.
+void FillGap(std::vector<FrameLocalization>& frames, const std::vector<ImuSample>& imu,
+             const ImuCalibration& calibration, const InertialFillOptions& options, InertialGap* gap) {
+  const size_t frame_before = gap->first_frame - 1, frame_after = gap->first_frame + gap->frames;
+  const Anchors anchors = FindAnchors(frames, frame_before, frame_after, options.anchor_window_s);
+  if (static_cast<int>(std::min(anchors.before.size(), anchors.after.size())) < options.min_anchor_frames) {
+    gap->reason = absl::StrFormat("%d localized frames before it and %d after (within %.1f s), %d needed on each side",
+                                  anchors.before.size(), anchors.after.size(), options.anchor_window_s,
+                                  options.min_anchor_frames);
+    return;
+  }
+  const int64_t t_start = frames[anchors.before.front()].timestamp_ns;
+  const int64_t t_end = frames[anchors.after.back()].timestamp_ns;
+  if (!ImuCovers(imu, t_start, t_end, options.max_imu_interval_s)) {
+    gap->reason = absl::StrFormat("the IMU stream does not cover it without a pause over %.0f ms",
+                                  1e3 * options.max_imu_interval_s);
+    return;
+  }
+  OrientationTrack orientation;
+  for (size_t i : anchors.before) {
+    if (i < frame_before) orientation.Add(frames[i].timestamp_ns, frames[i].world_from_camera.rotation);
+  }
+  gap->end_rotation_mismatch_deg = PropagateOrientation(frames, imu, calibration, frame_before, frame_after, &orientation);
+  for (size_t i : anchors.after) {
+    if (i > frame_after) orientation.Add(frames[i].timestamp_ns, frames[i].world_from_camera.rotation);
+  }
+  if (gap->end_rotation_mismatch_deg > options.max_end_rotation_mismatch_deg) {
+    gap->reason = absl::StrFormat("the gyroscope misses the frame after it by %.1f deg (at most %.1f)",
+                                  gap->end_rotation_mismatch_deg, options.max_end_rotation_mismatch_deg);
+    return;
+  }
+  // Positions: the double integral plus a per-axis quadratic fitted to the anchors.
+  std::vector<size_t> anchor_frames = anchors.before;
+  anchor_frames.insert(anchor_frames.end(), anchors.after.begin(), anchors.after.end());
+  std::vector<size_t> query_frames = anchors.before;
+  for (size_t i = gap->first_frame; i < frame_after; ++i) query_frames.push_back(i);
+  query_frames.insert(query_frames.end(), anchors.after.begin(), anchors.after.end());
+  std::vector<int64_t> queries;
+  for (size_t i : query_frames) queries.push_back(frames[i].timestamp_ns);
+  const DoubleIntegrals integrals = IntegrateTwice(imu, calibration.camera_from_imu, calibration.accel_bias_m_s2,
+                                                   t_start, queries, [&](int64_t t) { return orientation.At(t); });
+  const double span_s = Seconds(t_end - t_start);
+  auto integrated = [&](size_t q) {
+    const double tau = Seconds(queries[q] - t_start);
+    return Eigen::Vector3d(integrals.force[q] + 0.5 * tau * tau * calibration.gravity_world_m_s2);
+  };
+  Eigen::MatrixXd design(anchor_frames.size(), 3);
+  Eigen::MatrixXd targets(anchor_frames.size(), 3);
+  std::vector<size_t> anchor_queries;
+  for (size_t q = 0, row = 0; q < query_frames.size(); ++q) {
+    const size_t i = query_frames[q];
+    if (i > frame_before && i < frame_after) continue;
+    const double s = Seconds(queries[q] - t_start) / span_s;  // normalized for conditioning
+    design.row(row) << 1, s, s * s;
+    targets.row(row) = (frames[i].world_from_camera.translation - integrated(q)).transpose();
+    anchor_queries.push_back(q);
+    ++row;
+  }
+  const Eigen::MatrixXd coefficients = design.colPivHouseholderQr().solve(targets);
+  gap->anchor_position_rms_m = std::sqrt((design * coefficients - targets).rowwise().squaredNorm().mean());
+  if (gap->anchor_position_rms_m > options.max_anchor_position_rms_m) {
+    gap->reason = absl::StrFormat(
+        "the accelerometer's path misses the localized frames around it by %.1f cm RMS (at most %.1f)",
+        100 * gap->anchor_position_rms_m, 100 * options.max_anchor_position_rms_m);
+    return;
+  }
+  for (size_t q = 0; q < query_frames.size(); ++q) {
+    const size_t i = query_frames[q];
+    if (i <= frame_before || i >= frame_after) continue;
+    const double s = Seconds(queries[q] - t_start) / span_s;
+    const Eigen::Vector3d correction = (Eigen::RowVector3d(1, s, s * s) * coefficients).transpose();
+    FrameLocalization& frame = frames[i];
+    frame.status = FrameStatus::kTracked;
+    frame.inertial = true;
+    frame.bridged = false;
+    frame.inliers = 0;
+    frame.matches = 0;
+    frame.flow_world_from_camera.reset();
+    frame.world_from_camera = Rigid3d(orientation.At(frame.timestamp_ns), integrated(q) + correction);
+  }
+  gap->filled = true;
+}
+
+std::vector<InertialGap> LostStretches(const std::vector<FrameLocalization>& frames) {
+  std::vector<InertialGap> gaps;
+  for (size_t i = 0; i < frames.size();) {
+    if (frames[i].status != FrameStatus::kLost) {
+      ++i;
+      continue;
+    }
+    size_t j = i;
+    while (j < frames.size() && frames[j].status == FrameStatus::kLost) ++j;
+    InertialGap gap;
+    gap.first_frame = i;
+    gap.frames = j - i;
+    if (i > 0 && j < frames.size()) gap.seconds = Seconds(frames[j].timestamp_ns - frames[i - 1].timestamp_ns);
+    gaps.push_back(gap);
+    i = j;
+  }
+  return gaps;
+}
+
+}  // namespace
+
+absl::StatusOr<ImuSamples> ImuSamplesFromStream(const ExtraStream& stream) {
+  auto column = [&](const std::string& name) -> std::optional<size_t> {
+    auto it = std::find(stream.columns.begin(), stream.columns.end(), name);
+    if (it == stream.columns.end()) return std::nullopt;
+    return it - stream.columns.begin();
+  };
+  struct Source {
+    std::array<size_t, 3> columns;
+    double scale;
+  };
+  auto find = [&](const std::string& quantity, const std::array<std::pair<std::string, double>, 2>& units)
+      -> absl::StatusOr<Source> {
+    for (const auto& [unit, scale] : units) {
+      std::optional<size_t> x = column(quantity + "_x_" + unit), y = column(quantity + "_y_" + unit),
+                            z = column(quantity + "_z_" + unit);
+      if (x && y && z) return Source{{*x, *y, *z}, scale};
+    }
+    return absl::InvalidArgumentError(absl::StrCat("stream '", stream.name, "': no ", quantity, "_{x,y,z}_",
+                                                   units[0].first, " or _", units[1].first, " columns"));
+  };
+  A3D_ASSIGN_OR_RETURN(const Source gyro, find("gyro", {{{"deg_s", M_PI / 180}, {"rad_s", 1.0}}}));
+  A3D_ASSIGN_OR_RETURN(const Source accel, find("accel", {{{"g", kStandardGravityMS2}, {"m_s2", 1.0}}}));
+  const size_t width = stream.columns.size();
+  if (stream.values.size() != stream.timestamps_ns.size() * width) {
+    return absl::InvalidArgumentError(absl::StrCat("stream '", stream.name, "': ", stream.values.size(),
+                                                   " values for ", stream.timestamps_ns.size(), " rows of ", width));
+  }
+  ImuSamples out;
+  for (size_t row = 0; row < stream.timestamps_ns.size(); ++row) {
+    const double* values = stream.values.data() + row * width;
+    ImuSample sample;
+    sample.timestamp_ns = stream.timestamps_ns[row];
+    for (int axis = 0; axis < 3; ++axis) {
+      sample.gyro_rad_s[axis] = gyro.scale * values[gyro.columns[axis]];
+      sample.accel_m_s2[axis] = accel.scale * values[accel.columns[axis]];
+    }
+    if (!sample.gyro_rad_s.allFinite() || !sample.accel_m_s2.allFinite()) {
+      ++out.skipped_rows;
+      continue;
+    }
+    if (!out.samples.empty() && sample.timestamp_ns <= out.samples.back().timestamp_ns) {
+      return absl::InvalidArgumentError(absl::StrCat("stream '", stream.name, "': row ", row + 1, " timestamp ",
+                                                     sample.timestamp_ns, " ns is not after the previous sample's ",
+                                                     out.samples.back().timestamp_ns));
+    }
+    out.samples.push_back(sample);
+  }
+  return out;
+}
+
+absl::StatusOr<ImuCalibration> CalibrateImu(const std::vector<FrameLocalization>& frames,
+                                            const std::vector<ImuSample>& imu, const InertialFillOptions& options) {
+  if (imu.size() < 2) return absl::FailedPreconditionError("the IMU stream has fewer than 2 samples");
+  const double frame_interval_s = MedianFrameIntervalS(frames);
+  if (frame_interval_s <= 0) return absl::FailedPreconditionError("fewer than 2 frames");
+  ImuCalibration calibration;
+  A3D_RETURN_IF_ERROR(CalibrateRotation(frames, imu, options, frame_interval_s, &calibration));
+  A3D_RETURN_IF_ERROR(CalibrateAccelerometer(frames, imu, options, frame_interval_s, &calibration));
+  return calibration;
+}
+
+absl::StatusOr<InertialFillReport> FillLostFramesFromImu(std::vector<FrameLocalization>* frames,
+                                                         const std::vector<ImuSample>& imu,
+                                                         const InertialFillOptions& options) {
+  InertialFillReport report;
+  report.gaps = LostStretches(*frames);
+  if (report.gaps.empty()) return report;
+  A3D_ASSIGN_OR_RETURN(report.calibration, CalibrateImu(*frames, imu, options));
+  for (InertialGap& gap : report.gaps) {
+    if (gap.first_frame == 0 || gap.first_frame + gap.frames == frames->size()) {
+      gap.reason = "no localized frame on one side (the start or the end of the recording)";
+    } else if (gap.seconds > options.max_gap_s) {
+      gap.reason = absl::StrFormat("%.1f s long, longer than max_gap_s (%.1f)", gap.seconds, options.max_gap_s);
+    } else {
+      FillGap(*frames, imu, report.calibration, options, &gap);
+    }
+    if (gap.filled) report.filled_frames += static_cast<int>(gap.frames);
+  }
+  return report;
+}
+
+}  // namespace a3d::localization

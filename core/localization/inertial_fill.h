@@ -1,0 +1,123 @@
+#pragma once
+// The glasses' IMU carries the pose through the frames vision lost (localize-recording,
+// issue 7's "tracking across image blur and uncharted areas"). Eye-tracking glasses (Pupil
+// Labs Neon, Tobii Pro Glasses 2 and 3) record a gyroscope and an accelerometer beside the
+// scene video; a lost stretch with localized frames on both sides (a blank wall the scan
+// never saw, a smeared turn) is filled from them:
+//   - calibration, from the localized frames of the same recording (no device data sheet
+//     needed): the rotation from the IMU's axes to the scene camera's (Kabsch on the angular
+//     velocities that vision and the gyroscope measure over the same short windows) and the
+//     gyroscope's bias; then the world's gravity in the model's frame and the accelerometer's
+//     bias, by least squares on second differences of the localized positions against the
+//     same double integral of the accelerometer;
+//   - orientation through a gap: the gyroscope integrated from the frame before it; what it
+//     misses at the frame after (left-over bias, noise) is taken out in proportion to time;
+//   - position through a gap: the accelerometer in world axes (with the orientation above),
+//     minus gravity, integrated twice; the localized frames on both sides (up to
+//     anchor_window_s each) fix its start, its initial velocity and a constant acceleration
+//     error by a least-squares quadratic per axis, so neither the velocity nor a gravity or
+//     bias residue has to be known exactly;
+//   - a gap is left lost when the IMU does not cover it, it is longer than max_gap_s, fewer
+//     than min_anchor_frames frames are localized on either side, or the IMU disagrees with
+//     vision at its ends by more than the thresholds (a bad relocalization or calibration):
+//     an inertial pose is never made up against what vision says.
+// Assumes the IMU and the video share one clock (true of Neon and of the Tobii glasses,
+// which stamp both streams on the device) and that a gyroscope sample at t holds the mean
+// angular velocity over the interval ending at t.
+// Written by hand: no library at hand preintegrates an IMU between vision poses of another
+// localizer (GTSAM and Basalt would, neither is packaged in Debian 12 for this use).
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "absl/status/statusor.h"
+#include "core/capture/recording.h"
+#include "core/localization/localizer.h"
+
+namespace a3d::localization {
+
+// One IMU sample in the IMU's own axes.
+struct ImuSample {
+  int64_t timestamp_ns = 0;
+  Eigen::Vector3d gyro_rad_s = Eigen::Vector3d::Zero();
+  Eigen::Vector3d accel_m_s2 = Eigen::Vector3d::Zero();  // specific force (gravity reads +1 g up)
+};
+
+struct ImuSamples {
+  std::vector<ImuSample> samples;  // time order
+  int skipped_rows = 0;            // rows with a value that is not finite
+};
+
+// The samples of a recording's "imu" stream (docs/formats.md): columns gyro_{x,y,z}_deg_s or
+// _rad_s and accel_{x,y,z}_g or _m_s2; other columns (Neon's quaternion) are ignored. Rows
+// with a non-finite value are skipped and counted. InvalidArgument naming the stream and the
+// missing column, or a timestamp that goes back.
+absl::StatusOr<ImuSamples> ImuSamplesFromStream(const ExtraStream& stream);
+
+struct InertialFillOptions {
+  double max_gap_s = 10;              // longer lost stretches stay lost
+  double anchor_window_s = 1.0;       // localized frames used on each side of a gap
+  int min_anchor_frames = 3;          // at least this many on each side
+  double max_imu_interval_s = 0.05;   // a longer pause in the IMU stream inside a gap: not filled
+  // Calibration windows: angular velocity over this many frame intervals; second differences
+  // of the position over this span on each side.
+  int rotation_window_frames = 3;
+  double accel_window_s = 0.5;
+  // The gyroscope cloud must spread at least this much (the second-largest standard
+  // deviation of its angular velocities) for the IMU-to-camera rotation to be determined.
+  double min_rotation_excitation_deg_s = 5;
+  // After the fit, the RMS difference of the angular velocities must stay under this.
+  double max_rotation_residual_deg_s = 10;
+  // Gravity must come out within this share of 9.81 m/s^2.
+  double max_gravity_error_ratio = 0.05;
+  // At a gap's end: the integrated orientation must meet the frame after within this angle,
+  // and the anchors' positions must fit the quadratic within this RMS.
+  double max_end_rotation_mismatch_deg = 3;
+  double max_anchor_position_rms_m = 0.05;
+};
+
+struct ImuCalibration {
+  Eigen::Quaterniond camera_from_imu = Eigen::Quaterniond::Identity();
+  Eigen::Vector3d gyro_bias_rad_s = Eigen::Vector3d::Zero();  // IMU axes
+  Eigen::Vector3d gravity_world_m_s2 = Eigen::Vector3d::Zero();  // the model's world frame
+  Eigen::Vector3d accel_bias_m_s2 = Eigen::Vector3d::Zero();  // IMU axes
+  int rotation_windows = 0;             // used in the rotation fit (after outliers)
+  double rotation_residual_deg_s = 0;   // RMS after the fit
+  double rotation_excitation_deg_s = 0;
+  int accel_windows = 0;
+  double accel_residual_m_s2 = 0;       // RMS after the fit
+};
+
+// Calibrates the IMU against the localized frames. FailedPrecondition (saying why) when the
+// frames or the IMU are too few, the head did not turn enough, or the fit fails its checks.
+absl::StatusOr<ImuCalibration> CalibrateImu(const std::vector<FrameLocalization>& frames,
+                                            const std::vector<ImuSample>& imu, const InertialFillOptions& options);
+
+struct InertialGap {
+  size_t first_frame = 0;  // index of the first lost frame
+  size_t frames = 0;
+  double seconds = 0;      // from the frame before to the frame after
+  bool filled = false;
+  std::string reason;      // why not, when not filled
+  double end_rotation_mismatch_deg = 0;
+  double anchor_position_rms_m = 0;
+};
+
+struct InertialFillReport {
+  ImuCalibration calibration;
+  std::vector<InertialGap> gaps;  // every lost stretch, filled or not, in time order
+  int filled_frames = 0;
+};
+
+// Fills the lost stretches of `frames` (in time order, as SequenceLocalizer::results() gives
+// them) from the IMU: filled frames become kTracked with `inertial` set, their inliers 0.
+// The calibration errors of CalibrateImu are returned (frames untouched).
+absl::StatusOr<InertialFillReport> FillLostFramesFromImu(std::vector<FrameLocalization>* frames,
+                                                         const std::vector<ImuSample>& imu,
+                                                         const InertialFillOptions& options);
+
+}  // namespace a3d::localization

@@ -1,0 +1,238 @@
+#include "core/localization/inertial_fill.h"
+
+#include <cmath>
+#include <iostream>
+#include <random>
+
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "core/importers/importer.h"
+#include "core/sim/imu_model.h"
+#include "core/sim/trajectories.h"
+#include "tests/support/test_support.h"
+
+namespace a3d::localization {
+namespace {
+
+using ::testing::HasSubstr;
+
+constexpr int64_t kS = 1'000'000'000;
+constexpr double kDegPerRad = 180.0 / M_PI;
+constexpr double kFps = 24;
+
+// A participant walking along world +x at 0.8 m/s and looking around (yaw, pitch, roll as
+// sums of sines, up to about 60 deg/s), sampled at 200 Hz; world z up.
+sim::PoseTrack WalkingHead(double seconds, bool turning = true) {
+  Eigen::Matrix3d level;  // camera facing +x: x right = -y, y down = -z, z forward = +x
+  level << 0, 0, 1,  //
+      -1, 0, 0,      //
+      0, -1, 0;
+  std::vector<TimedPose> samples;
+  for (int k = 0; k <= seconds * 200; ++k) {
+    const double t = k / 200.0;
+    const double a = turning ? 1.0 : 0.0;
+    const double yaw = a * (0.7 * std::sin(0.6 * t) + 0.3 * std::sin(1.7 * t + 1));
+    const double pitch = a * 0.25 * std::sin(0.9 * t + 0.5);
+    const double roll = a * 0.05 * std::sin(1.3 * t);
+    const Eigen::Matrix3d rotation = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix() * level *
+                                     Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitX()).toRotationMatrix() *
+                                     Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+    const Eigen::Vector3d position(0.8 * t + 0.2 * std::sin(0.5 * t), 0.3 * std::sin(0.4 * t),
+                                   1.6 + 0.02 * std::sin(2 * M_PI * 1.8 * t));
+    samples.push_back({kS + k * 5'000'000, Rigid3d(Eigen::Quaterniond(rotation), position)});
+  }
+  return sim::PoseTrack(samples);
+}
+
+// The model's frame is not the world's: SLAM fixes it arbitrarily (and metric).
+Rigid3d ModelFromWorld() {
+  return Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(0.6, Eigen::Vector3d(1, 2, 3).normalized())),
+                 Eigen::Vector3d(3, -1, 0.5));
+}
+
+struct Fixture {
+  sim::PoseTrack head;
+  std::vector<FrameLocalization> frames;  // vision: the truth plus noise, in the model's frame
+  std::vector<Rigid3d> truth;             // model frame
+  std::vector<ImuSample> imu;
+};
+
+// Frames at 24 fps over `seconds`; vision localizes them with 3 mm and 0.1 deg of noise,
+// except those in [lost_from_s, lost_to_s) (from the track's start).
+Fixture MakeFixture(double seconds, double lost_from_s, double lost_to_s, bool turning = true) {
+  Fixture f;
+  f.head = WalkingHead(seconds + 0.1, turning);
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0.0, 1.0);
+  for (int i = 0; i < seconds * kFps; ++i) {
+    const int64_t t = kS + std::llround(i * 1e9 / kFps);
+    const Rigid3d truth = ModelFromWorld() * f.head.Pose(t);
+    f.truth.push_back(truth);
+    FrameLocalization frame;
+    frame.timestamp_ns = t;
+    const double s = (i / kFps);
+    if (s >= lost_from_s && s < lost_to_s) {
+      f.frames.push_back(frame);
+      continue;
+    }
+    const Eigen::Vector3d rotation_noise(noise(rng), noise(rng), noise(rng));
+    frame.status = FrameStatus::kTracked;
+    frame.inliers = 200;
+    frame.world_from_camera =
+        Rigid3d(truth.rotation * Eigen::Quaterniond(Eigen::AngleAxisd(0.1 / kDegPerRad * rotation_noise.norm(),
+                                                                       rotation_noise.normalized())),
+                truth.translation + 0.003 * Eigen::Vector3d(noise(rng), noise(rng), noise(rng)));
+    f.frames.push_back(frame);
+  }
+  sim::ImuOptions imu_options;  // the simulator's consumer-grade noise and bias
+  imu_options.seed = 3;
+  const ExtraStream stream = sim::SimulateImu(imu_options, f.head, kS - kS / 10, kS + std::llround(seconds * 1e9));
+  absl::StatusOr<ImuSamples> samples = ImuSamplesFromStream(stream);
+  EXPECT_TRUE(samples.ok()) << samples.status();
+  if (samples.ok()) f.imu = samples->samples;
+  return f;
+}
+
+TEST(InertialFillTest, CalibrationFindsTheImuAxesAndGravityInTheModelsFrame) {
+  const Fixture f = MakeFixture(20, 100, 100);
+  absl::StatusOr<ImuCalibration> calibration = CalibrateImu(f.frames, f.imu, InertialFillOptions());
+  ASSERT_TRUE(calibration.ok()) << calibration.status();
+  const Eigen::Quaterniond truth = sim::CameraFromImu(sim::ImuOptions());
+  EXPECT_LT(calibration->camera_from_imu.angularDistance(truth) * kDegPerRad, 0.5);
+  const Eigen::Vector3d gravity_model = ModelFromWorld().rotation * Eigen::Vector3d(0, 0, -sim::kStandardGravityMS2);
+  EXPECT_LT((calibration->gravity_world_m_s2 - gravity_model).norm(), 0.1) << calibration->gravity_world_m_s2.transpose();
+  EXPECT_GT(calibration->rotation_windows, 300);
+  EXPECT_GT(calibration->accel_windows, 50);
+}
+
+TEST(InertialFillTest, FillsALostStretchBetweenLocalizedFramesCloseToTheTruth) {
+  const Fixture f = MakeFixture(20, 8, 12.5);  // 4.5 s lost, walking 3.6 m and turning
+  std::vector<FrameLocalization> frames = f.frames;
+  absl::StatusOr<InertialFillReport> report = FillLostFramesFromImu(&frames, f.imu, InertialFillOptions());
+  ASSERT_TRUE(report.ok()) << report.status();
+  ASSERT_EQ(report->gaps.size(), 1u);
+  EXPECT_TRUE(report->gaps[0].filled) << report->gaps[0].reason;
+  EXPECT_EQ(report->filled_frames, 108);
+  double max_position_error = 0, max_rotation_error_deg = 0, interpolation_error = 0;
+  const size_t before = report->gaps[0].first_frame - 1, after = before + 109;
+  for (size_t i = before + 1; i < after; ++i) {
+    ASSERT_EQ(frames[i].status, FrameStatus::kTracked) << i;
+    EXPECT_TRUE(frames[i].inertial);
+    max_position_error = std::max(max_position_error, TranslationDistance(frames[i].world_from_camera, f.truth[i]));
+    max_rotation_error_deg = std::max(max_rotation_error_deg, RotationDistanceDeg(frames[i].world_from_camera, f.truth[i]));
+    // What a straight line between the two ends would give, for scale.
+    const double s = static_cast<double>(i - before) / (after - before);
+    interpolation_error = std::max(
+        interpolation_error,
+        TranslationDistance(Interpolate(frames[before].world_from_camera, frames[after].world_from_camera, s), f.truth[i]));
+  }
+  std::cout << "filled: max position error " << max_position_error << " m, rotation " << max_rotation_error_deg
+            << " deg; a straight line between the ends: " << interpolation_error << " m\n";
+  EXPECT_LT(max_position_error, 0.05);
+  EXPECT_LT(max_rotation_error_deg, 0.5);
+  EXPECT_GT(interpolation_error, 0.1) << "the walk is not a straight line, so the test means something";
+  EXPECT_LT(max_position_error, interpolation_error / 3);
+  EXPECT_LT(report->gaps[0].end_rotation_mismatch_deg, 1.0);
+}
+
+TEST(InertialFillTest, LeavesGapsWithoutALocalizedFrameOnEachSideOrTooLongLost) {
+  const Fixture f = MakeFixture(20, 17, 30);  // lost to the end
+  std::vector<FrameLocalization> frames = f.frames;
+  absl::StatusOr<InertialFillReport> report = FillLostFramesFromImu(&frames, f.imu, InertialFillOptions());
+  ASSERT_TRUE(report.ok()) << report.status();
+  ASSERT_EQ(report->gaps.size(), 1u);
+  EXPECT_FALSE(report->gaps[0].filled);
+  EXPECT_THAT(report->gaps[0].reason, HasSubstr("one side"));
+  EXPECT_EQ(frames.back().status, FrameStatus::kLost);
+
+  const Fixture g = MakeFixture(20, 6, 13);
+  frames = g.frames;
+  InertialFillOptions options;
+  options.max_gap_s = 5;
+  report = FillLostFramesFromImu(&frames, g.imu, options);
+  ASSERT_TRUE(report.ok()) << report.status();
+  EXPECT_FALSE(report->gaps[0].filled);
+  EXPECT_THAT(report->gaps[0].reason, HasSubstr("longer than max_gap_s"));
+  EXPECT_EQ(report->filled_frames, 0);
+}
+
+TEST(InertialFillTest, AWrongRelocalizationAfterTheGapIsNotBridgedOver) {
+  Fixture f = MakeFixture(20, 8, 12.5);
+  // Vision came back 10 deg off (a look-alike place): the gyroscope disagrees.
+  const Rigid3d off(Eigen::Quaterniond(Eigen::AngleAxisd(10 / kDegPerRad, Eigen::Vector3d::UnitZ())),
+                    Eigen::Vector3d(0.5, 0, 0));
+  for (size_t i = 0; i < f.frames.size(); ++i) {
+    if (f.frames[i].timestamp_ns >= kS + 12'500'000'000) f.frames[i].world_from_camera = off * f.frames[i].world_from_camera;
+  }
+  absl::StatusOr<InertialFillReport> report = FillLostFramesFromImu(&f.frames, f.imu, InertialFillOptions());
+  ASSERT_TRUE(report.ok()) << report.status();
+  EXPECT_FALSE(report->gaps[0].filled);
+  EXPECT_THAT(report->gaps[0].reason, HasSubstr("gyroscope misses"));
+  EXPECT_EQ(report->filled_frames, 0);
+}
+
+TEST(InertialFillTest, AHeadThatNeverTurnedCannotCalibrate) {
+  const Fixture f = MakeFixture(10, 4, 5, /*turning=*/false);
+  std::vector<FrameLocalization> frames = f.frames;
+  absl::StatusOr<InertialFillReport> report = FillLostFramesFromImu(&frames, f.imu, InertialFillOptions());
+  EXPECT_EQ(report.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(std::string(report.status().message()), HasSubstr("hardly turned"));
+  EXPECT_EQ(frames[4 * 24 + 1].status, FrameStatus::kLost) << "frames untouched";
+}
+
+TEST(ImuSamplesFromStreamTest, ConvertsUnitsSkipsNonFiniteRowsAndNamesMissingColumns) {
+  ExtraStream stream;
+  stream.name = "imu";
+  stream.columns = {"gyro_x_deg_s", "gyro_y_deg_s", "gyro_z_deg_s", "accel_x_g", "accel_y_g", "accel_z_g", "quat_w"};
+  stream.timestamps_ns = {10, 20, 30};
+  stream.values = {180, 0, 0, 0, 0, 1, 1,  //
+                   std::nan(""), 0, 0, 0, 0, 1, 1,  //
+                   0, 90, 0, 1, 0, 0, 1};
+  absl::StatusOr<ImuSamples> samples = ImuSamplesFromStream(stream);
+  ASSERT_TRUE(samples.ok()) << samples.status();
+  ASSERT_EQ(samples->samples.size(), 2u);
+  EXPECT_EQ(samples->skipped_rows, 1);
+  EXPECT_NEAR(samples->samples[0].gyro_rad_s.x(), M_PI, 1e-12);
+  EXPECT_NEAR(samples->samples[0].accel_m_s2.z(), sim::kStandardGravityMS2, 1e-12);
+  EXPECT_NEAR(samples->samples[1].gyro_rad_s.y(), M_PI / 2, 1e-12);
+  EXPECT_EQ(samples->samples[1].timestamp_ns, 30);
+
+  stream.columns = {"gyro_x_rad_s", "gyro_y_rad_s", "gyro_z_rad_s", "accel_x_m_s2", "accel_y_m_s2", "accel_z_m_s2",
+                    "quat_w"};
+  samples = ImuSamplesFromStream(stream);
+  ASSERT_TRUE(samples.ok()) << samples.status();
+  EXPECT_NEAR(samples->samples[0].gyro_rad_s.x(), 180, 1e-12);
+
+  stream.columns[4] = "accel_y_ms2";
+  EXPECT_THAT(std::string(ImuSamplesFromStream(stream).status().message()),
+              HasSubstr("stream 'imu': no accel_{x,y,z}_g or _m_s2 columns"));
+
+  stream.columns[4] = "accel_y_m_s2";
+  stream.timestamps_ns = {10, 20, 5};
+  EXPECT_THAT(std::string(ImuSamplesFromStream(stream).status().message()), HasSubstr("row 3 timestamp 5 ns"));
+}
+
+// The real Neon demo recording's IMU (Bosch BMI085 on the module): the units the importer
+// writes are the ones read here. The wearer sits still, so the accelerometer reads 1 g and
+// the gyroscope a few deg/s at most.
+TEST(ImuSamplesFromStreamTest, ReadsTheRealNeonDemosImu) {
+  A3D_REQUIRE_SHARED_DATA(dir, "etg/neon_demo");
+  absl::StatusOr<Recording> recording = ImportNeonNative(dir, {});
+  ASSERT_TRUE(recording.ok()) << recording.status();
+  ASSERT_EQ(recording->streams.size(), 1u);
+  absl::StatusOr<ImuSamples> samples = ImuSamplesFromStream(recording->streams[0]);
+  ASSERT_TRUE(samples.ok()) << samples.status();
+  EXPECT_EQ(samples->samples.size() + samples->skipped_rows, 969u);
+  std::vector<double> accel_g, gyro_deg_s;
+  for (const ImuSample& sample : samples->samples) {
+    accel_g.push_back(sample.accel_m_s2.norm() / sim::kStandardGravityMS2);
+    gyro_deg_s.push_back(sample.gyro_rad_s.norm() * kDegPerRad);
+  }
+  std::nth_element(accel_g.begin(), accel_g.begin() + accel_g.size() / 2, accel_g.end());
+  std::nth_element(gyro_deg_s.begin(), gyro_deg_s.begin() + gyro_deg_s.size() / 2, gyro_deg_s.end());
+  EXPECT_NEAR(accel_g[accel_g.size() / 2], 1.0, 0.05);
+  EXPECT_LT(gyro_deg_s[gyro_deg_s.size() / 2], 20);
+}
+
+}  // namespace
+}  // namespace a3d::localization
