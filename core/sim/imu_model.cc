@@ -1,5 +1,6 @@
 #include "core/sim/imu_model.h"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -66,11 +67,14 @@ ExtraStream SimulateImu(const ImuOptions& options, const PoseTrack& head, int64_
     if (t_ns > end_ns) break;
     const Rigid3d world_from_camera = head.Pose(t_ns);
     const Rigid3d before = head.Pose(t_ns - dt_ns);
-    const Rigid3d after = head.Pose(t_ns + dt_ns);
     // Body rate: the rotation over the interval, in the camera's axes at its end.
     const Eigen::Vector3d omega_camera = RotationVector(before.rotation.inverse() * world_from_camera.rotation) / dt_s;
-    const Eigen::Vector3d accel_world =
-        (after.translation - 2 * world_from_camera.translation + before.translation) / (dt_s * dt_s);
+    // The second difference stays inside the track: the pose is held beyond its ends, which
+    // would read as a jump in velocity.
+    const int64_t centre_ns = std::clamp(t_ns, head.start_ns() + dt_ns, std::max(head.start_ns() + dt_ns, head.end_ns() - dt_ns));
+    const Eigen::Vector3d accel_world = (head.Pose(centre_ns + dt_ns).translation - 2 * head.Pose(centre_ns).translation +
+                                         head.Pose(centre_ns - dt_ns).translation) /
+                                        (dt_s * dt_s);
     const Eigen::Vector3d specific_force_camera =
         world_from_camera.rotation.inverse() * (accel_world - gravity_world);
     const Eigen::Vector3d gyro_deg_s = kDegPerRad * (imu_from_camera * omega_camera) + gyro_bias_deg_s;

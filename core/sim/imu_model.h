@@ -46,7 +46,8 @@ Eigen::Quaterniond CameraFromImu(const ImuOptions& options);
 // rate_hz from start_ns through end_ns (sample k at start_ns + round(k * 1e9 / rate_hz)).
 // A sample at t holds the mean angular velocity over the sample interval ending at t (the
 // rotation from t - dt to t) and the specific force at t (acceleration minus gravity, world z
-// up, from the second difference of the head position over dt), both in IMU axes.
+// up, from the second difference of the head position over dt, kept inside the head path at
+// its ends), both in IMU axes.
 // Options must be valid (checked: call Validate() on user input first).
 ExtraStream SimulateImu(const ImuOptions& options, const PoseTrack& head, int64_t start_ns, int64_t end_ns);
 
