@@ -733,6 +733,13 @@ TEST(ServiceEndToEnd, BuildModelOnAnUploadedScan) {
   printf("localization: %.0f frames, rate %.3f, %.1f frames/s\n", localization.at("frames").number_value(),
          localization.at("localization_rate").number_value(), localization.at("frames_per_second").number_value());
   EXPECT_GT(localization.at("localization_rate").number_value(), 0.9);
+  // The simulator's recording carries the glasses' IMU (streams/imu.csv): it came through the
+  // upload and the worker read it.
+  const auto& imu = localization.at("imu").struct_value().fields();
+  printf("imu: %s, %.0f samples, %.0f frames filled\n", imu.at("used").bool_value() ? "used" : "not used",
+         imu.at("samples").number_value(), imu.count("filled_frames") ? imu.at("filled_frames").number_value() : 0.0);
+  EXPECT_GT(imu.at("samples").number_value(), 100);
+  EXPECT_EQ(imu.at("skipped_rows").number_value(), 0);
   EXPECT_EQ(mapped.inputs().at("trajectory").sha256(), localized.outputs().at("trajectory").sha256());
   // The ROI-labelled mesh of the model the recording was localized in (project-rois').
   EXPECT_EQ(mapped.inputs().at("mesh").sha256(), projected.outputs().at("mesh_rois").sha256());

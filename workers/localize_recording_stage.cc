@@ -249,6 +249,7 @@ json GapsJson(const std::vector<localization::InertialGap>& gaps) {
     json entry = {{"first_frame", gap.first_frame}, {"frames", gap.frames}, {"seconds", gap.seconds},
                   {"filled", gap.filled}};
     if (gap.filled) {
+      entry["replaced_frames"] = gap.replaced_frames;
       entry["end_rotation_mismatch_deg"] = gap.end_rotation_mismatch_deg;
       entry["anchor_position_rms_m"] = gap.anchor_position_rms_m;
     } else {
@@ -282,6 +283,7 @@ json FillFromImu(const Recording& recording, const LocalizeRecordingParameters& 
   }
   out["used"] = true;
   out["filled_frames"] = report->filled_frames;
+  out["replaced_frames"] = report->replaced_frames;
   out["gaps"] = GapsJson(report->gaps);
   if (!report->gaps.empty()) out["calibration"] = CalibrationJson(report->calibration);
   return out;

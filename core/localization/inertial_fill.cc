@@ -443,7 +443,43 @@ double PropagateOrientation(const std::vector<FrameLocalization>& frames, const 
 // Fills frames (frame_before, frame_after) exclusive, or says why not.
 void FillGap(std::vector<FrameLocalization>& frames, const std::vector<ImuSample>& imu,
              const ImuCalibration& calibration, const InertialFillOptions& options, InertialGap* gap) {
-  const size_t frame_before = gap->first_frame - 1, frame_after = gap->first_frame + gap->frames;
+  const size_t frame_after = gap->first_frame + gap->frames;
+  size_t frame_before = gap->first_frame - 1;
+  auto mismatch_deg = [&](size_t start) {
+    OrientationTrack scratch;
+    return PropagateOrientation(frames, imu, calibration, start, frame_after, &scratch);
+  };
+  // Vision degrades into a loss (that is why it was lost): flow on few or projected landmarks
+  // drifts. When the gyroscope cannot meet the frame after from the frame before, the fill
+  // starts from an earlier frame, up to max_replace_s before, and replaces the frames between.
+  const double first_mismatch_deg = mismatch_deg(frame_before);
+  if (first_mismatch_deg > options.max_end_rotation_mismatch_deg) {
+    // The latest start, within max_replace_s, from which the gyroscope meets the frame after
+    // within a third of the threshold (vision's own noise, not drift), else the best start.
+    double best_mismatch_deg = first_mismatch_deg;
+    size_t best_start = frame_before;
+    for (size_t start = frame_before; start-- > 0;) {
+      if (!IsVisionPose(frames[start]) ||
+          Seconds(frames[gap->first_frame - 1].timestamp_ns - frames[start].timestamp_ns) > options.max_replace_s) {
+        break;
+      }
+      const double mismatch = mismatch_deg(start);
+      if (mismatch < best_mismatch_deg) {
+        best_mismatch_deg = mismatch;
+        best_start = start;
+      }
+      if (mismatch <= options.max_end_rotation_mismatch_deg / 3) break;
+    }
+    if (best_mismatch_deg > options.max_end_rotation_mismatch_deg) {
+      gap->reason = absl::StrFormat(
+          "the gyroscope misses the frame after it by %.1f deg (at most %.1f), also from the frames up to %.1f s before "
+          "it",
+          first_mismatch_deg, options.max_end_rotation_mismatch_deg, options.max_replace_s);
+      return;
+    }
+    frame_before = best_start;
+  }
+  gap->replaced_frames = gap->first_frame - 1 - frame_before;
   const Anchors anchors = FindAnchors(frames, frame_before, frame_after, options.anchor_window_s);
   if (static_cast<int>(std::min(anchors.before.size(), anchors.after.size())) < options.min_anchor_frames) {
     gap->reason = absl::StrFormat("%d localized frames before it and %d after (within %.1f s), %d needed on each side",
@@ -466,16 +502,11 @@ void FillGap(std::vector<FrameLocalization>& frames, const std::vector<ImuSample
   for (size_t i : anchors.after) {
     if (i > frame_after) orientation.Add(frames[i].timestamp_ns, frames[i].world_from_camera.rotation);
   }
-  if (gap->end_rotation_mismatch_deg > options.max_end_rotation_mismatch_deg) {
-    gap->reason = absl::StrFormat("the gyroscope misses the frame after it by %.1f deg (at most %.1f)",
-                                  gap->end_rotation_mismatch_deg, options.max_end_rotation_mismatch_deg);
-    return;
-  }
   // Positions: the double integral plus a per-axis quadratic fitted to the anchors.
   std::vector<size_t> anchor_frames = anchors.before;
   anchor_frames.insert(anchor_frames.end(), anchors.after.begin(), anchors.after.end());
   std::vector<size_t> query_frames = anchors.before;
-  for (size_t i = gap->first_frame; i < frame_after; ++i) query_frames.push_back(i);
+  for (size_t i = frame_before + 1; i < frame_after; ++i) query_frames.push_back(i);
   query_frames.insert(query_frames.end(), anchors.after.begin(), anchors.after.end());
   std::vector<int64_t> queries;
   for (size_t i : query_frames) queries.push_back(frames[i].timestamp_ns);
@@ -620,7 +651,10 @@ absl::StatusOr<InertialFillReport> FillLostFramesFromImu(std::vector<FrameLocali
     } else {
       FillGap(*frames, imu, report.calibration, options, &gap);
     }
-    if (gap.filled) report.filled_frames += static_cast<int>(gap.frames);
+    if (gap.filled) {
+      report.filled_frames += static_cast<int>(gap.frames);
+      report.replaced_frames += static_cast<int>(gap.replaced_frames);
+    }
   }
   return report;
 }

@@ -17,6 +17,9 @@
 //     anchor_window_s each) fix its start, its initial velocity and a constant acceleration
 //     error by a least-squares quadratic per axis, so neither the velocity nor a gravity or
 //     bias residue has to be known exactly;
+//   - when the gyroscope cannot meet the frame after from the frame before, the fill starts
+//     from an earlier frame (up to max_replace_s) from which it does, and replaces the
+//     drifting vision poses between;
 //   - a gap is left lost when the IMU does not cover it, it is longer than max_gap_s, fewer
 //     than min_anchor_frames frames are localized on either side, or the IMU disagrees with
 //     vision at its ends by more than the thresholds (a bad relocalization or calibration):
@@ -77,6 +80,11 @@ struct InertialFillOptions {
   // At a gap's end: the integrated orientation must meet the frame after within this angle,
   // and the anchors' positions must fit the quadratic within this RMS.
   double max_end_rotation_mismatch_deg = 3;
+  // When it does not, the fill starts from the latest frame, up to this long before the gap,
+  // from which the gyroscope meets the frame after within a third of that (else the best one),
+  // and replaces the vision poses in between: tracking drifts as it degrades into a loss (on the
+  // sim's paper P01, vision's last 9 frames before the blank wall drifted from 1 to 3.4 deg).
+  double max_replace_s = 0.5;
   double max_anchor_position_rms_m = 0.05;
 };
 
@@ -103,6 +111,7 @@ struct InertialGap {
   double seconds = 0;      // from the frame before to the frame after
   bool filled = false;
   std::string reason;      // why not, when not filled
+  size_t replaced_frames = 0;  // vision frames before it that the fill replaced (max_replace_s)
   double end_rotation_mismatch_deg = 0;
   double anchor_position_rms_m = 0;
 };
@@ -110,11 +119,13 @@ struct InertialGap {
 struct InertialFillReport {
   ImuCalibration calibration;
   std::vector<InertialGap> gaps;  // every lost stretch, filled or not, in time order
-  int filled_frames = 0;
+  int filled_frames = 0;    // lost frames filled
+  int replaced_frames = 0;  // vision frames replaced (InertialGap::replaced_frames)
 };
 
 // Fills the lost stretches of `frames` (in time order, as SequenceLocalizer::results() gives
-// them) from the IMU: filled frames become kTracked with `inertial` set, their inliers 0.
+// them) from the IMU: filled frames become kTracked with `inertial` set, their inliers 0; so
+// do the vision frames a fill replaced (InertialGap::replaced_frames).
 // The calibration errors of CalibrateImu are returned (frames untouched).
 absl::StatusOr<InertialFillReport> FillLostFramesFromImu(std::vector<FrameLocalization>* frames,
                                                          const std::vector<ImuSample>& imu,

@@ -167,8 +167,46 @@ TEST(InertialFillTest, AWrongRelocalizationAfterTheGapIsNotBridgedOver) {
   absl::StatusOr<InertialFillReport> report = FillLostFramesFromImu(&f.frames, f.imu, InertialFillOptions());
   ASSERT_TRUE(report.ok()) << report.status();
   EXPECT_FALSE(report->gaps[0].filled);
-  EXPECT_THAT(report->gaps[0].reason, HasSubstr("gyroscope misses"));
+  EXPECT_THAT(report->gaps[0].reason, HasSubstr("gyroscope misses the frame after it by"));
   EXPECT_EQ(report->filled_frames, 0);
+}
+
+TEST(InertialFillTest, VisionThatDriftedIntoTheLossIsReplacedNotTrusted) {
+  Fixture f = MakeFixture(20, 8, 12.5);
+  // Vision's last 8 frames before the loss drift away, to 5 deg (flow degrading into it).
+  const size_t first_lost = 8 * 24;
+  for (size_t k = 1; k <= 8; ++k) {
+    FrameLocalization& frame = f.frames[first_lost - k];
+    const double drift_deg = 5.0 * (9 - k) / 8;
+    frame.world_from_camera.rotation =
+        frame.world_from_camera.rotation * Eigen::Quaterniond(Eigen::AngleAxisd(drift_deg / kDegPerRad, Eigen::Vector3d::UnitY()));
+  }
+  absl::StatusOr<InertialFillReport> report = FillLostFramesFromImu(&f.frames, f.imu, InertialFillOptions());
+  ASSERT_TRUE(report.ok()) << report.status();
+  ASSERT_TRUE(report->gaps[0].filled) << report->gaps[0].reason;
+  EXPECT_GE(report->gaps[0].replaced_frames, 2u);
+  EXPECT_LE(report->gaps[0].replaced_frames, 8u);
+  EXPECT_EQ(report->replaced_frames, static_cast<int>(report->gaps[0].replaced_frames));
+  double max_rotation_error_deg = 0;
+  for (size_t i = first_lost - report->gaps[0].replaced_frames; i < first_lost + 108; ++i) {
+    EXPECT_TRUE(f.frames[i].inertial) << i;
+    max_rotation_error_deg = std::max(max_rotation_error_deg, RotationDistanceDeg(f.frames[i].world_from_camera, f.truth[i]));
+  }
+  EXPECT_LT(max_rotation_error_deg, 3.0) << "the replaced frames are closer to the truth than vision's 5 deg";
+
+  // With no room to start earlier, the gap stays lost and says why.
+  Fixture g = MakeFixture(20, 8, 12.5);
+  for (size_t k = 1; k <= 8; ++k) {
+    g.frames[first_lost - k].world_from_camera.rotation =
+        g.frames[first_lost - k].world_from_camera.rotation *
+        Eigen::Quaterniond(Eigen::AngleAxisd(5.0 / kDegPerRad, Eigen::Vector3d::UnitY()));
+  }
+  InertialFillOptions no_replacing;
+  no_replacing.max_replace_s = 0;
+  report = FillLostFramesFromImu(&g.frames, g.imu, no_replacing);
+  ASSERT_TRUE(report.ok()) << report.status();
+  EXPECT_FALSE(report->gaps[0].filled);
+  EXPECT_THAT(report->gaps[0].reason, HasSubstr("also from the frames up to 0.0 s before it"));
 }
 
 TEST(InertialFillTest, AHeadThatNeverTurnedCannotCalibrate) {
