@@ -18,8 +18,7 @@ import json
 import numpy as np
 
 from gaze_error_outliers import load_tum
-from trajectory_error_by_aisle import rigid_alignment  # same folder
-from true_poses_in_model_frame import quaternion_to_matrix
+from true_poses_in_model_frame import quaternion_to_matrix, truth_from_model  # same folder
 
 
 def rotation_error_deg(a, b):
@@ -33,13 +32,7 @@ def main():
     parser.add_argument("--results", required=True)
     parser.add_argument("--participant", required=True)
     args = parser.parse_args()
-    model = load_tum(f"{args.results}/slam/trajectory.txt")
-    scan_truth = load_tum(f"{args.data}/groundtruth/scan_trajectory.txt")
-    common = [t for t in model if t in scan_truth]
-    if len(common) < 3:
-        raise SystemExit(f"{args.results}/slam/trajectory.txt: only {len(common)} timestamps in common with the truth")
-    truth_from_model_r, truth_from_model_t = rigid_alignment(np.array([model[t][:3] for t in common]),
-                                                             np.array([scan_truth[t][:3] for t in common]))
+    truth_from_model_r, truth_from_model_t = truth_from_model(args.data, args.results)
     truth = load_tum(f"{args.data}/groundtruth/recordings/{args.participant}/camera_trajectory.txt")
     estimated = load_tum(f"{args.results}/localization/{args.participant}/camera_trajectory.txt")
     kinds = {}

@@ -34,6 +34,17 @@ def matrix_to_quaternion(r):
     return x, y, z, w
 
 
+def truth_from_model(data, results):
+    """R, t taking the model's frame to the truth's: results/slam/trajectory.txt aligned to
+    data/groundtruth/scan_trajectory.txt (Umeyama, no scale)."""
+    model = load_tum(f"{results}/slam/trajectory.txt")
+    truth = load_tum(f"{data}/groundtruth/scan_trajectory.txt")
+    common = [t for t in model if t in truth]
+    if len(common) < 3:
+        raise SystemExit(f"{results}/slam/trajectory.txt: only {len(common)} timestamps in common with the truth")
+    return rigid_alignment(np.array([model[t][:3] for t in common]), np.array([truth[t][:3] for t in common]))
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", required=True)
@@ -41,13 +52,7 @@ def main():
     parser.add_argument("--participant", required=True)
     parser.add_argument("--out", required=True)
     args = parser.parse_args()
-    model = load_tum(f"{args.results}/slam/trajectory.txt")
-    truth = load_tum(f"{args.data}/groundtruth/scan_trajectory.txt")
-    common = [t for t in model if t in truth]
-    if len(common) < 3:
-        raise SystemExit(f"{args.results}/slam/trajectory.txt: only {len(common)} timestamps in common with the truth")
-    truth_from_model_r, truth_from_model_t = rigid_alignment(np.array([model[t][:3] for t in common]),
-                                                             np.array([truth[t][:3] for t in common]))
+    truth_from_model_r, truth_from_model_t = truth_from_model(args.data, args.results)
     os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
     source = f"{args.data}/groundtruth/recordings/{args.participant}/camera_trajectory.txt"
     with open(source) as f, open(args.out, "w") as out:
