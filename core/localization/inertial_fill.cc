@@ -290,7 +290,7 @@ struct AccelRows {
   Eigen::Vector3d b;
 };
 
-std::optional<AccelRows> AccelWindow(const std::vector<FrameLocalization>& frames, const std::vector<ImuSample>& imu,
+AccelRows AccelWindow(const std::vector<FrameLocalization>& frames, const std::vector<ImuSample>& imu,
                                      const Eigen::Quaterniond& camera_from_imu, size_t first, size_t middle,
                                      size_t last) {
   OrientationTrack vision;
@@ -353,9 +353,7 @@ absl::Status CalibrateAccelerometer(const std::vector<FrameLocalization>& frames
       continue;
     }
     if (!ImuCovers(imu, frames[first].timestamp_ns, frames[last].timestamp_ns, options.max_imu_interval_s)) continue;
-    if (std::optional<AccelRows> rows = AccelWindow(frames, imu, out->camera_from_imu, first, middle, last)) {
-      windows.push_back(*rows);
-    }
+    windows.push_back(AccelWindow(frames, imu, out->camera_from_imu, first, middle, last));
   }
   if (static_cast<int>(windows.size()) < kMinAccelWindows) {
     return absl::FailedPreconditionError(absl::StrCat("too few localized stretches of ", options.accel_window_s,
