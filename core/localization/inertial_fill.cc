@@ -443,6 +443,15 @@ void FillGap(std::vector<FrameLocalization>& frames, const std::vector<ImuSample
              const ImuCalibration& calibration, const InertialFillOptions& options, InertialGap* gap) {
   const size_t frame_after = gap->first_frame + gap->frames;
   size_t frame_before = gap->first_frame - 1;
+  const int64_t t_after = frames[frame_after].timestamp_ns;
+  auto imu_covers_from = [&](size_t start) {
+    return ImuCovers(imu, frames[start].timestamp_ns, t_after, options.max_imu_interval_s);
+  };
+  if (!imu_covers_from(frame_before)) {
+    gap->reason = absl::StrFormat("the IMU stream does not cover it without a pause over %.0f ms",
+                                  1e3 * options.max_imu_interval_s);
+    return;
+  }
   auto mismatch_deg = [&](size_t start) {
     OrientationTrack scratch;
     return PropagateOrientation(frames, imu, calibration, start, frame_after, &scratch);
@@ -457,7 +466,7 @@ void FillGap(std::vector<FrameLocalization>& frames, const std::vector<ImuSample
     double best_mismatch_deg = first_mismatch_deg;
     size_t best_start = frame_before;
     for (size_t start = frame_before; start-- > 0;) {
-      if (!IsVisionPose(frames[start]) ||
+      if (!IsVisionPose(frames[start]) || !imu_covers_from(start) ||
           Seconds(frames[gap->first_frame - 1].timestamp_ns - frames[start].timestamp_ns) > options.max_replace_s) {
         break;
       }

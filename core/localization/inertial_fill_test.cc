@@ -1,5 +1,6 @@
 #include "core/localization/inertial_fill.h"
 
+#include <algorithm>
 #include <cmath>
 #include <iostream>
 #include <random>
@@ -154,6 +155,18 @@ TEST(InertialFillTest, LeavesGapsWithoutALocalizedFrameOnEachSideOrTooLongLost) 
   EXPECT_FALSE(report->gaps[0].filled);
   EXPECT_THAT(report->gaps[0].reason, HasSubstr("longer than max_gap_s"));
   EXPECT_EQ(report->filled_frames, 0);
+}
+
+TEST(InertialFillTest, AnImuStreamThatStopsInsideTheGapFillsNothing) {
+  Fixture f = MakeFixture(20, 8, 12.5);
+  const int64_t stop_ns = kS + 10 * kS;  // the IMU stops 2 s into the 4.5 s gap
+  f.imu.erase(std::remove_if(f.imu.begin(), f.imu.end(), [&](const ImuSample& s) { return s.timestamp_ns > stop_ns; }),
+              f.imu.end());
+  absl::StatusOr<InertialFillReport> report = FillLostFramesFromImu(&f.frames, f.imu, InertialFillOptions());
+  ASSERT_TRUE(report.ok()) << report.status();
+  EXPECT_FALSE(report->gaps[0].filled);
+  EXPECT_THAT(report->gaps[0].reason, HasSubstr("the IMU stream does not cover it"));
+  EXPECT_EQ(f.frames[8 * 24 + 60].status, FrameStatus::kLost);
 }
 
 TEST(InertialFillTest, AWrongRelocalizationAfterTheGapIsNotBridgedOver) {
