@@ -170,18 +170,11 @@ absl::StatusOr<Localized> LocalizeFrames(const StageContext& context, const Reco
 // at the end of the recording, one median frame interval past its last).
 json LongestLoss(const std::vector<FrameLocalization>& frames) {
   size_t best_first = 0, best_count = 0;
-  for (size_t i = 0; i < frames.size();) {
-    if (frames[i].status != FrameStatus::kLost) {
-      ++i;
-      continue;
+  for (const localization::LostRun& run : localization::LostRuns(frames)) {
+    if (run.count > best_count) {
+      best_first = run.first;
+      best_count = run.count;
     }
-    size_t j = i;
-    while (j < frames.size() && frames[j].status == FrameStatus::kLost) ++j;
-    if (j - i > best_count) {
-      best_first = i;
-      best_count = j - i;
-    }
-    i = j;
   }
   if (best_count == 0) return nullptr;
   std::vector<int64_t> intervals;

@@ -18,6 +18,17 @@ TEST(Rigid3d, InverseComposesToIdentity) {
   EXPECT_LT(identity.rotation.angularDistance(Eigen::Quaterniond::Identity()), 1e-12);
 }
 
+TEST(Rigid3d, RotationVectorAndBackTakeTheShorterWay) {
+  const Eigen::Vector3d v(0.3, -0.2, 0.5);
+  EXPECT_LT((RotationVector(RotationFromVector(v)) - v).norm(), 1e-12);
+  // The same rotation with its quaternion negated: still the short rotation vector.
+  Eigen::Quaterniond negated = RotationFromVector(v);
+  negated.coeffs() *= -1;
+  EXPECT_LT((RotationVector(negated) - v).norm(), 1e-12);
+  EXPECT_EQ(RotationVector(Eigen::Quaterniond::Identity()), Eigen::Vector3d::Zero());
+  EXPECT_TRUE(RotationFromVector(Eigen::Vector3d::Zero()).isApprox(Eigen::Quaterniond::Identity()));
+}
+
 TEST(Rigid3d, KnownValueRotationAboutZ) {
   // 90 degrees about z, then shift by (1, 0, 0): x axis -> y axis, plus the shift.
   const Rigid3d b_from_a = MakeTransform(M_PI / 2, {0, 0, 1}, {1, 0, 0});

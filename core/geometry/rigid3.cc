@@ -31,6 +31,19 @@ double TranslationDistance(const Rigid3d& a, const Rigid3d& b) {
   return (a.translation - b.translation).norm();
 }
 
+Eigen::Vector3d RotationVector(const Eigen::Quaterniond& rotation) {
+  Eigen::Quaterniond unit = rotation.normalized();
+  if (unit.w() < 0) unit.coeffs() *= -1;  // the shorter way round
+  const Eigen::AngleAxisd axis_angle(unit);
+  return axis_angle.axis() * axis_angle.angle();
+}
+
+Eigen::Quaterniond RotationFromVector(const Eigen::Vector3d& rotation_vector) {
+  const double angle = rotation_vector.norm();
+  if (angle < 1e-15) return Eigen::Quaterniond::Identity();
+  return Eigen::Quaterniond(Eigen::AngleAxisd(angle, rotation_vector / angle));
+}
+
 Rigid3d Interpolate(const Rigid3d& a, const Rigid3d& b, double t) {
   return Rigid3d(a.rotation.slerp(t, b.rotation), (1.0 - t) * a.translation + t * b.translation);
 }

@@ -38,6 +38,11 @@ double RotationDistanceDeg(const Rigid3d& a, const Rigid3d& b);
 // Distance between the translations of two transforms (units of the translations).
 double TranslationDistance(const Rigid3d& a, const Rigid3d& b);
 
+// The rotation vector (axis times angle in radians, the shorter way round) of a rotation, and
+// back: the logarithm and exponential maps of SO(3), for angular velocities.
+Eigen::Vector3d RotationVector(const Eigen::Quaterniond& rotation);
+Eigen::Quaterniond RotationFromVector(const Eigen::Vector3d& rotation_vector);
+
 // Interpolates between poses: slerp for rotation, linear for translation; t in [0, 1].
 Rigid3d Interpolate(const Rigid3d& a, const Rigid3d& b, double t);
 

@@ -29,19 +29,6 @@ constexpr double kAccelBiasPriorWeight = 0.1;
 
 double Seconds(int64_t ns) { return 1e-9 * static_cast<double>(ns); }
 
-Eigen::Vector3d RotationVector(const Eigen::Quaterniond& q) {
-  Eigen::Quaterniond unit = q.normalized();
-  if (unit.w() < 0) unit.coeffs() *= -1;  // the shorter way round
-  const Eigen::AngleAxisd axis_angle(unit);
-  return axis_angle.axis() * axis_angle.angle();
-}
-
-Eigen::Quaterniond RotationFromVector(const Eigen::Vector3d& v) {
-  const double angle = v.norm();
-  if (angle < 1e-15) return Eigen::Quaterniond::Identity();
-  return Eigen::Quaterniond(Eigen::AngleAxisd(angle, v / angle));
-}
-
 // Calibration and anchors use what vision localized, never a frame this fill made.
 bool IsVisionPose(const FrameLocalization& frame) { return frame.status != FrameStatus::kLost && !frame.inertial; }
 
@@ -183,6 +170,26 @@ double Median(std::vector<double> values) {
   return values[values.size() / 2];
 }
 
+double Rms(const std::vector<double>& values) {
+  double sum_squares = 0;
+  for (double v : values) sum_squares += v * v;
+  return values.empty() ? 0 : std::sqrt(sum_squares / values.size());
+}
+
+// `fit` on all items, then again without those whose residual (Fit::residuals, one per item)
+// is beyond kOutlierFactor times the median, unless fewer than min_items would remain.
+template <typename Item, typename FitFn>
+auto FitWithoutOutliers(const std::vector<Item>& items, int min_items, FitFn fit) {
+  auto result = fit(items);
+  const double cutoff = kOutlierFactor * Median(result.residuals);
+  std::vector<Item> inliers;
+  for (size_t i = 0; i < items.size(); ++i) {
+    if (result.residuals[i] <= cutoff) inliers.push_back(items[i]);
+  }
+  if (static_cast<int>(inliers.size()) >= min_items) result = fit(inliers);
+  return result;
+}
+
 // ---------------------------------------------------------------- rotation calibration
 struct RatePair {
   Eigen::Vector3d gyro;    // IMU axes, rad/s
@@ -259,19 +266,11 @@ absl::Status CalibrateRotation(const std::vector<FrameLocalization>& frames, con
         "%.1f needed): the IMU's rotation to the scene camera cannot be determined",
         out->rotation_excitation_deg_s, options.min_rotation_excitation_deg_s));
   }
-  RotationFit fit = FitRotation(pairs);
-  const double cutoff = kOutlierFactor * Median(fit.residuals);
-  std::vector<RatePair> inliers;
-  for (size_t i = 0; i < pairs.size(); ++i) {
-    if (fit.residuals[i] <= cutoff) inliers.push_back(pairs[i]);
-  }
-  if (static_cast<int>(inliers.size()) >= kMinRotationWindows) fit = FitRotation(inliers);
-  double sum_squares = 0;
-  for (double r : fit.residuals) sum_squares += r * r;
+  const RotationFit fit = FitWithoutOutliers(pairs, kMinRotationWindows, FitRotation);
   out->camera_from_imu = fit.camera_from_imu;
   out->gyro_bias_rad_s = fit.gyro_bias;
   out->rotation_windows = static_cast<int>(fit.residuals.size());
-  out->rotation_residual_deg_s = kDegPerRad * std::sqrt(sum_squares / fit.residuals.size());
+  out->rotation_residual_deg_s = kDegPerRad * Rms(fit.residuals);
   if (out->rotation_residual_deg_s > options.max_rotation_residual_deg_s) {
     return absl::FailedPreconditionError(absl::StrFormat(
         "the gyroscope does not follow the localized frames (RMS difference %.1f deg/s after the fit, at most %.1f): "
@@ -360,19 +359,11 @@ absl::Status CalibrateAccelerometer(const std::vector<FrameLocalization>& frames
                                                       " s to calibrate the accelerometer (", windows.size(), ", ",
                                                       kMinAccelWindows, " needed)"));
   }
-  AccelFit fit = SolveAccel(windows);
-  const double cutoff = kOutlierFactor * Median(fit.residuals);
-  std::vector<AccelRows> inliers;
-  for (size_t i = 0; i < windows.size(); ++i) {
-    if (fit.residuals[i] <= cutoff) inliers.push_back(windows[i]);
-  }
-  if (static_cast<int>(inliers.size()) >= kMinAccelWindows) fit = SolveAccel(inliers);
-  double sum_squares = 0;
-  for (double r : fit.residuals) sum_squares += r * r;
+  const AccelFit fit = FitWithoutOutliers(windows, kMinAccelWindows, SolveAccel);
   out->gravity_world_m_s2 = fit.gravity;
   out->accel_bias_m_s2 = fit.bias;
   out->accel_windows = static_cast<int>(fit.residuals.size());
-  out->accel_residual_m_s2 = std::sqrt(sum_squares / fit.residuals.size());
+  out->accel_residual_m_s2 = Rms(fit.residuals);
   const double gravity_error = std::abs(fit.gravity.norm() / kStandardGravityMS2 - 1);
   if (gravity_error > options.max_gravity_error_ratio) {
     return absl::FailedPreconditionError(absl::StrFormat(
@@ -563,19 +554,15 @@ void FillGap(std::vector<FrameLocalization>& frames, const std::vector<ImuSample
 
 std::vector<InertialGap> LostStretches(const std::vector<FrameLocalization>& frames) {
   std::vector<InertialGap> gaps;
-  for (size_t i = 0; i < frames.size();) {
-    if (frames[i].status != FrameStatus::kLost) {
-      ++i;
-      continue;
-    }
-    size_t j = i;
-    while (j < frames.size() && frames[j].status == FrameStatus::kLost) ++j;
+  for (const LostRun& run : LostRuns(frames)) {
     InertialGap gap;
-    gap.first_frame = i;
-    gap.frames = j - i;
-    if (i > 0 && j < frames.size()) gap.seconds = Seconds(frames[j].timestamp_ns - frames[i - 1].timestamp_ns);
+    gap.first_frame = run.first;
+    gap.frames = run.count;
+    const size_t after = run.first + run.count;
+    if (run.first > 0 && after < frames.size()) {
+      gap.seconds = Seconds(frames[after].timestamp_ns - frames[run.first - 1].timestamp_ns);
+    }
     gaps.push_back(gap);
-    i = j;
   }
   return gaps;
 }

@@ -16,6 +16,16 @@
 
 namespace a3d::localization {
 
+std::vector<LostRun> LostRuns(const std::vector<FrameLocalization>& frames) {
+  std::vector<LostRun> runs;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    if (frames[i].status != FrameStatus::kLost) continue;
+    if (runs.empty() || runs.back().first + runs.back().count != i) runs.push_back({i, 0});
+    ++runs.back().count;
+  }
+  return runs;
+}
+
 std::string_view FrameStatusName(FrameStatus status) {
   switch (status) {
     case FrameStatus::kTracked:

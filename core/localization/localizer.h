@@ -144,6 +144,13 @@ struct FrameLocalization {
   bool inertial = false;            // filled from the IMU between localized frames (inertial_fill.h)
 };
 
+// The runs of consecutive lost frames in `frames` (in time order): first index and length.
+struct LostRun {
+  size_t first = 0;
+  size_t count = 0;
+};
+std::vector<LostRun> LostRuns(const std::vector<FrameLocalization>& frames);
+
 // The features a full search extracts: SIFT on the frame shrunk by the whole factor that
 // brings its width nearest `search_width_px` (LocalizerOptions::search_width_px), keypoints
 // in full-frame pixels. Public so diagnostics (bench/localization_diagnose) see what the

@@ -14,12 +14,6 @@ constexpr double kDegPerRad = 180.0 / M_PI;
 // Stream numbers apart from the EDA model's (1-3), which draws from the same participant seed.
 enum class Stream : uint32_t { kBias = 101, kNoise = 102 };
 
-// Rotation vector (axis times angle, radians) of a unit quaternion.
-Eigen::Vector3d RotationVector(const Eigen::Quaterniond& q) {
-  const Eigen::AngleAxisd axis_angle(q.normalized());
-  return axis_angle.axis() * axis_angle.angle();
-}
-
 }  // namespace
 
 absl::Status ImuOptions::Validate() const {
