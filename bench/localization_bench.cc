@@ -5,7 +5,7 @@
 // trajectory as OUT/slam/trajectory.txt for the alignment).
 //
 //   build/bench/localization_bench --model MODEL_DIR --recording RECORDING_DIR
-//                                  [--no-tracking] [--max-frames N] [--trajectory-out FILE]
+//                                  [--no-tracking] [--no-guided-search] [--max-frames N] [--trajectory-out FILE]
 //                                  [--frames-out FILE.csv]
 //
 // Decoding is timed apart from localization (the video is decoded in the same thread here).
@@ -66,6 +66,9 @@ int main(int argc, char** argv) {
   app.add_option("--max-search-turn-deg-s", options.max_search_turn_deg_s, "A due search waits while the camera turns faster");
   app.add_option("--search-width-px", options.search_width_px, "A full search shrinks the frame to about this width");
   app.add_option("--tracking-min-inlier-share", options.tracking_min_inlier_share, "Tracked pose refused below this inlier share");
+  bool no_guided = false;
+  app.add_flag("--no-guided-search", no_guided, "A search that retrieval fails does not match around the tracked pose");
+  app.add_option("--guided-radius-px", options.guided_radius_px, "Guided search: window around a landmark's projection");
   bool no_bridge = false;
   app.add_flag("--no-bridge", no_bridge, "No bridge on triangulated corners through places the scan did not see");
   app.add_option("--bridge-max-s", options.bridge_max_s, "Longest bridge since the model's landmarks last localized");
@@ -84,6 +87,7 @@ int main(int argc, char** argv) {
   if (recording->scene_video.video_path.empty()) return Fail("the recording has no scene video");
   options.tracking = !no_tracking;
   options.bridge_uncharted = !no_bridge;
+  options.guided_search = !no_guided;
   sequence_options.fill_backwards = !no_backward_fill;
   sequence_options.correct_drift = !no_drift_correction;
   absl::StatusOr<std::unique_ptr<a3d::localization::SequenceLocalizer>> localizer =

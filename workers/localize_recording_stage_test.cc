@@ -267,11 +267,16 @@ TEST(LocalizeRecordingParameters, DefaultsAreTheLocalizersAndValuesAreBounded) {
   EXPECT_EQ(defaults->sequence.localizer.min_inliers, localizer.min_inliers);
   EXPECT_EQ(defaults->sequence.localizer.max_frames_per_anchor, localizer.max_frames_per_anchor);
   EXPECT_EQ(defaults->max_frames, 0);
+  EXPECT_TRUE(defaults->sequence.localizer.guided_search);
+  EXPECT_EQ(defaults->sequence.localizer.guided_keyframes, localizer.guided_keyframes);
   EXPECT_TRUE(defaults->sequence.fill_backwards);
   EXPECT_EQ(defaults->sequence.max_fill_frames, localization::SequenceLocalizerOptions().max_fill_frames);
   const absl::StatusOr<LocalizeRecordingParameters> set = LocalizeRecordingParametersFrom(
-      {{"tracking", "false"}, {"retrieval_candidates", 8}, {"min_inliers", "40"}, {"max_jump_m", 1.5}, {"scan_id", 2}});
+      {{"tracking", "false"}, {"retrieval_candidates", 8}, {"min_inliers", "40"}, {"max_jump_m", 1.5}, {"scan_id", 2},
+       {"guided_search", false}, {"guided_radius_px", 16}});
   ASSERT_TRUE(set.ok()) << set.status();
+  EXPECT_FALSE(set->sequence.localizer.guided_search);
+  EXPECT_DOUBLE_EQ(set->sequence.localizer.guided_radius_px, 16);
   EXPECT_FALSE(set->sequence.localizer.tracking);
   EXPECT_EQ(set->sequence.localizer.retrieval_candidates, 8);
   EXPECT_EQ(set->sequence.localizer.min_inliers, 40);
@@ -285,6 +290,8 @@ TEST(LocalizeRecordingParameters, DefaultsAreTheLocalizersAndValuesAreBounded) {
   EXPECT_THAT(error({{"tracking", "sometimes"}}), HasSubstr("tracking"));
   EXPECT_THAT(error({{"ransac_threshold_px", 0}}), HasSubstr("'ransac_threshold_px' must be in"));
   EXPECT_THAT(error({{"max_frames", -1}}), HasSubstr("max_frames"));
+  EXPECT_THAT(error({{"guided_radius_px", 0}}), HasSubstr("'guided_radius_px' must be in"));
+  EXPECT_THAT(error({{"guided_keyframes", 0}}), HasSubstr("'guided_keyframes' must be in [1, 100]"));
 }
 
 }  // namespace

@@ -448,25 +448,30 @@ void FillGap(std::vector<FrameLocalization>& frames, const std::vector<ImuSample
     return PropagateOrientation(frames, imu, calibration, start, frame_after, &scratch);
   };
   // Vision degrades into a loss (that is why it was lost): flow on few or projected landmarks
-  // drifts. When the gyroscope cannot meet the frame after from the frame before, the fill
-  // starts from an earlier frame, up to max_replace_s before, and replaces the frames between.
+  // drifts. When the gyroscope misses the frame after from the frame before by more than
+  // vision's noise, the fill starts from an earlier frame, up to max_replace_s before, and
+  // replaces the frames between.
   const double first_mismatch_deg = mismatch_deg(frame_before);
-  if (first_mismatch_deg > options.max_end_rotation_mismatch_deg) {
-    // The latest start, within max_replace_s, from which the gyroscope meets the frame after
-    // within a third of the threshold (vision's own noise, not drift), else the best start.
-    double best_mismatch_deg = first_mismatch_deg;
-    size_t best_start = frame_before;
+  if (first_mismatch_deg > options.replace_above_mismatch_deg) {
+    // Every start within max_replace_s; the latest one that meets the frame after about as
+    // well as the best (within replace_start_tolerance_deg, vision's own noise) is taken:
+    // the least drifted vision frame, and no more of vision replaced than that needs.
+    std::vector<std::pair<size_t, double>> starts = {{frame_before, first_mismatch_deg}};
     for (size_t start = frame_before; start-- > 0;) {
       if (!IsVisionPose(frames[start]) || !imu_covers_from(start) ||
           Seconds(frames[gap->first_frame - 1].timestamp_ns - frames[start].timestamp_ns) > options.max_replace_s) {
         break;
       }
-      const double mismatch = mismatch_deg(start);
-      if (mismatch < best_mismatch_deg) {
-        best_mismatch_deg = mismatch;
+      starts.emplace_back(start, mismatch_deg(start));
+    }
+    double best_mismatch_deg = first_mismatch_deg;
+    for (const auto& [start, mismatch] : starts) best_mismatch_deg = std::min(best_mismatch_deg, mismatch);
+    size_t best_start = frame_before;
+    for (const auto& [start, mismatch] : starts) {  // latest first
+      if (mismatch <= best_mismatch_deg + options.replace_start_tolerance_deg) {
         best_start = start;
+        break;
       }
-      if (mismatch <= options.max_end_rotation_mismatch_deg / 3) break;
     }
     if (best_mismatch_deg > options.max_end_rotation_mismatch_deg) {
       gap->reason = absl::StrFormat(

@@ -17,9 +17,9 @@
 //     anchor_window_s each) fix its start, its initial velocity and a constant acceleration
 //     error by a least-squares quadratic per axis, so neither the velocity nor a gravity or
 //     bias residue has to be known exactly;
-//   - when the gyroscope cannot meet the frame after from the frame before, the fill starts
-//     from an earlier frame (up to max_replace_s) from which it does, and replaces the
-//     drifting vision poses between;
+//   - when the gyroscope misses the frame after from the frame before by more than vision's
+//     own noise, the fill starts from an earlier frame (up to max_replace_s) from which it
+//     meets it, and replaces the drifting vision poses between;
 //   - a gap is left lost when the IMU does not cover it, it is longer than max_gap_s, fewer
 //     than min_anchor_frames frames are localized on either side, or the IMU disagrees with
 //     vision at its ends by more than the thresholds (a bad relocalization or calibration):
@@ -80,11 +80,16 @@ struct InertialFillOptions {
   // At a gap's end: the integrated orientation must meet the frame after within this angle,
   // and the anchors' positions must fit the quadratic within this RMS.
   double max_end_rotation_mismatch_deg = 3;
-  // When it does not, the fill starts from the latest frame, up to this long before the gap,
-  // from which the gyroscope meets the frame after within a third of that (else the best one),
-  // and replaces the vision poses in between: tracking drifts as it degrades into a loss (on the
-  // sim's paper P01, vision's last 9 frames before the blank wall drifted from 1 to 3.4 deg).
-  double max_replace_s = 0.5;
+  // When it misses by more than replace_above_mismatch_deg (vision's own noise is below), the
+  // fill starts from an earlier frame, up to max_replace_s before the gap: the latest one from
+  // which the gyroscope meets the frame after within replace_start_tolerance_deg of the best
+  // start's mismatch. It replaces the vision poses in between: tracking drifts as it degrades
+  // into a loss. On the sim's paper P01, vision's last 9 frames before the blank wall drifted
+  // from 1 to 3.4 deg; with the guided search, its last 17 frames (0.7 s) from 0.2 to 2.1 deg,
+  // and the frame before missed by 1.5 deg. The windows were chosen with these cases in view.
+  double replace_above_mismatch_deg = 1;
+  double replace_start_tolerance_deg = 0.25;
+  double max_replace_s = 1.0;
   double max_anchor_position_rms_m = 0.05;
 };
 

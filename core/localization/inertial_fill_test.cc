@@ -222,6 +222,34 @@ TEST(InertialFillTest, VisionThatDriftedIntoTheLossIsReplacedNotTrusted) {
   EXPECT_THAT(report->gaps[0].reason, HasSubstr("also from the frames up to 0.0 s before it"));
 }
 
+TEST(InertialFillTest, VisionThatDriftedLessThanTheRefusalIsReplacedToo) {
+  // Vision's last 17 frames drift to 2 deg: under the 3 deg at which a gap is refused, over
+  // vision's own noise (as paper P01's did with the guided search).
+  Fixture f = MakeFixture(20, 8, 12.5);
+  const size_t first_lost = 8 * 24;
+  for (size_t k = 1; k <= 17; ++k) {
+    FrameLocalization& frame = f.frames[first_lost - k];
+    const double drift_deg = 2.0 * (18 - k) / 17;
+    frame.world_from_camera.rotation =
+        frame.world_from_camera.rotation * Eigen::Quaterniond(Eigen::AngleAxisd(drift_deg / kDegPerRad, Eigen::Vector3d::UnitY()));
+  }
+  std::vector<FrameLocalization> kept = f.frames;
+  InertialFillOptions no_replacing;
+  no_replacing.max_replace_s = 0;
+  absl::StatusOr<InertialFillReport> report = FillLostFramesFromImu(&kept, f.imu, no_replacing);
+  ASSERT_TRUE(report.ok()) << report.status();
+  ASSERT_TRUE(report->gaps[0].filled) << "2 deg is under the refusal: " << report->gaps[0].reason;
+  const double kept_error_deg = RotationDistanceDeg(kept[first_lost + 54].world_from_camera, f.truth[first_lost + 54]);
+
+  report = FillLostFramesFromImu(&f.frames, f.imu, InertialFillOptions());
+  ASSERT_TRUE(report.ok()) << report.status();
+  ASSERT_TRUE(report->gaps[0].filled) << report->gaps[0].reason;
+  EXPECT_GE(report->gaps[0].replaced_frames, 8u);
+  EXPECT_LE(report->gaps[0].replaced_frames, 17u);
+  const double replaced_error_deg = RotationDistanceDeg(f.frames[first_lost + 54].world_from_camera, f.truth[first_lost + 54]);
+  EXPECT_LT(replaced_error_deg, 0.5 * kept_error_deg) << "mid-gap, from the drifted frame: " << kept_error_deg << " deg";
+}
+
 TEST(InertialFillTest, AHeadThatNeverTurnedCannotCalibrate) {
   const Fixture f = MakeFixture(10, 4, 5, /*turning=*/false);
   std::vector<FrameLocalization> frames = f.frames;

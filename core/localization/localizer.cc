@@ -11,6 +11,7 @@
 #include <opencv2/video/tracking.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "core/localization/guided_matching.h"
 #include "core/slam/optimization.h"
 #include "core/slam/pnp.h"
 
@@ -148,8 +149,8 @@ struct Localizer::State {
     return verified ? options.max_frames_per_anchor : std::min(options.max_frames_per_anchor, options.unverified_search_interval_frames);
   }
 
-  // Keyframes near `world_from_camera` that looked the same way, nearest first.
-  std::vector<int> NearbyKeyframes(const Rigid3d& world_from_camera) const {
+  // Up to `max_count` keyframes near `world_from_camera` that looked the same way, nearest first.
+  std::vector<int> NearbyKeyframes(const Rigid3d& world_from_camera, int max_count) const {
     const Eigen::Vector3d axis = world_from_camera.rotation * Eigen::Vector3d::UnitZ();
     const double min_cos = std::cos(options.refresh_keyframe_max_angle_deg * M_PI / 180);
     std::vector<std::pair<double, int>> near;
@@ -160,7 +161,7 @@ struct Localizer::State {
       near.emplace_back(distance_m, keyframe.id);
     }
     std::sort(near.begin(), near.end());
-    if (near.size() > static_cast<size_t>(options.refresh_keyframes)) near.resize(options.refresh_keyframes);
+    if (near.size() > static_cast<size_t>(max_count)) near.resize(static_cast<size_t>(max_count));
     std::vector<int> ids;
     for (const auto& [distance_m, id] : near) ids.push_back(id);
     return ids;
@@ -171,7 +172,7 @@ struct Localizer::State {
     std::unordered_set<int> known;
     for (const FollowedLandmark& f : followed) known.insert(f.landmark);
     const Rigid3d camera_from_world = world_from_camera.Inverse();
-    for (int keyframe_id : NearbyKeyframes(world_from_camera)) {
+    for (int keyframe_id : NearbyKeyframes(world_from_camera, options.refresh_keyframes)) {
       for (int landmark : model->keyframes[keyframe_id].landmark_of_keypoint) {
         if (static_cast<int>(followed.size()) >= options.max_followed_landmarks) return;
         if (landmark < 0 || !known.insert(landmark).second) continue;
@@ -352,12 +353,83 @@ struct Localizer::State {
                              static_cast<int>(c.landmarks.size()), std::nullopt};
   }
 
-  // SIFT, retrieval, descriptor matches to the candidates' landmarks, PnP RANSAC, refinement.
-  absl::StatusOr<std::optional<FrameLocalization>> Search(const features::GrayImage& image) {
+  // The landmarks of the keyframes near `prior`, each matched to the keypoints around where
+  // `prior` projects it (LocalizerOptions::guided_search, guided_matching.h).
+  Correspondences GuidedMatches(const features::FrameFeatures& features, const Rigid3d& prior) {
+    std::vector<int> landmark_ids;
+    std::vector<const uint8_t*> rows;
+    std::unordered_set<int> seen;
+    for (int keyframe_id : NearbyKeyframes(prior, options.guided_keyframes)) {
+      const auto& [descriptors, landmarks] = LandmarksOf(keyframe_id);
+      for (size_t i = 0; i < landmarks.size(); ++i) {
+        if (!seen.insert(landmarks[i]).second) continue;
+        landmark_ids.push_back(landmarks[i]);
+        rows.push_back(&descriptors(static_cast<Eigen::Index>(i), 0));
+      }
+    }
+    std::vector<Eigen::Vector3d> points_world;
+    features::Descriptors point_descriptors(static_cast<Eigen::Index>(rows.size()), 128);
+    for (size_t i = 0; i < rows.size(); ++i) {
+      points_world.push_back(model->landmarks[landmark_ids[i]].position_world);
+      std::copy(rows[i], rows[i] + 128, &point_descriptors(static_cast<Eigen::Index>(i), 0));
+    }
+    GuidedMatchOptions guided;
+    guided.radius_px = options.guided_radius_px;
+    guided.ratio = options.match_ratio;
+    guided.max_distance = options.guided_max_distance;
+    Correspondences c;
+    for (const GuidedMatch& match : MatchAroundPose(features, camera, prior, points_world, point_descriptors, guided)) {
+      Add(landmark_ids[match.point], features.keypoints[match.keypoint].pixel.cast<double>(), &c);
+    }
+    return c;
+  }
+
+  // PnP RANSAC and refinement on a search's matches, with the search's gates.
+  std::optional<FrameLocalization> PoseFromSearchMatches(const Correspondences& c) {
+    const std::optional<slam::PnpEstimate> estimate =
+        slam::PnpRansac(c.points_world, c.observations, camera.fx, options.ransac_threshold_px, options.min_inliers,
+                        options.ransac_iterations);
+    if (!estimate) return std::nullopt;
+    const std::optional<slam::PoseRefinementResult> refined =
+        Refine(c, estimate->world_from_camera, estimate->inlier, options.min_inliers);
+    if (!refined || refined->num_inliers < options.min_inlier_share * static_cast<double>(c.landmarks.size())) {
+      return std::nullopt;
+    }
+    KeepSearchInliers(c, refined->inlier);
+    return FrameLocalization{0, FrameStatus::kRelocalized, refined->world_from_camera, refined->num_inliers,
+                             static_cast<int>(c.landmarks.size()), std::nullopt};
+  }
+
+  // Whether a search's pose may be taken: within reach of the last localized pose, and when
+  // nothing recent bounds it, surer (LocalizerOptions::unbounded_min_inliers).
+  bool Believable(const FrameLocalization& found, int64_t timestamp_ns) const {
+    if (!WithinReach(found.world_from_camera, timestamp_ns)) return false;  // a look-alike place
+    if (SearchIsBounded(timestamp_ns)) return true;
+    return found.inliers >= options.unbounded_min_inliers &&
+           found.inliers >= options.unbounded_min_inlier_share * found.matches;
+  }
+
+  // SIFT, retrieval, descriptor matches to the candidates' landmarks, PnP RANSAC and
+  // refinement; when that gives no believable pose and there is a `prior`, matches around it
+  // (guided_search) instead. Retrieval comes first: where it finds the place its anchor is
+  // as good as ever (on the sim's small recording, guided searches first gave 0.13 instead
+  // of 0.11 deg of gaze error).
+  absl::StatusOr<std::optional<FrameLocalization>> Search(const features::GrayImage& image, const Rigid3d* prior,
+                                                          int64_t timestamp_ns) {
     absl::StatusOr<features::FrameFeatures> features = ExtractSearchFeatures(image, options.search_width_px, options.sift);
     if (!features.ok()) return features.status();
     if (features->keypoints.empty()) return std::optional<FrameLocalization>();
-    const features::BowVector bow = model->vocabulary.Transform(features->descriptors);
+    std::optional<FrameLocalization> found = SearchByRetrieval(*features);
+    if (found && Believable(*found, timestamp_ns)) return found;
+    if (prior == nullptr || !options.guided_search) return std::optional<FrameLocalization>();
+    found = PoseFromSearchMatches(GuidedMatches(*features, *prior));
+    if (found && !WithinReach(found->world_from_camera, timestamp_ns)) found.reset();
+    if (found) found->guided = true;
+    return found;
+  }
+
+  std::optional<FrameLocalization> SearchByRetrieval(const features::FrameFeatures& frame) {
+    const features::BowVector bow = model->vocabulary.Transform(frame.descriptors);
     // The candidates' landmarks, each once (a landmark seen by two candidates would
     // otherwise be its own second-nearest neighbour and fail the ratio test), matched in one
     // pass: half the descriptor distances of matching keyframe by keyframe.
@@ -377,22 +449,10 @@ struct Localizer::State {
       std::copy(train_rows[i], train_rows[i] + 128, &train(static_cast<Eigen::Index>(i), 0));
     }
     Correspondences c;
-    for (const features::DescriptorMatch& match : features::MatchDescriptors(features->descriptors, train, options.match_ratio)) {
-      Add(train_landmarks[match.train], features->keypoints[match.query].pixel.cast<double>(), &c);
+    for (const features::DescriptorMatch& match : features::MatchDescriptors(frame.descriptors, train, options.match_ratio)) {
+      Add(train_landmarks[match.train], frame.keypoints[match.query].pixel.cast<double>(), &c);
     }
-    const std::optional<slam::PnpEstimate> estimate =
-        slam::PnpRansac(c.points_world, c.observations, camera.fx, options.ransac_threshold_px, options.min_inliers,
-                        options.ransac_iterations);
-    if (!estimate) return std::optional<FrameLocalization>();
-    const std::optional<slam::PoseRefinementResult> refined =
-        Refine(c, estimate->world_from_camera, estimate->inlier, options.min_inliers);
-    if (!refined || refined->num_inliers < options.min_inlier_share * static_cast<double>(c.landmarks.size())) {
-      return std::optional<FrameLocalization>();
-    }
-    KeepSearchInliers(c, refined->inlier);
-    return std::optional<FrameLocalization>(FrameLocalization{0, FrameStatus::kRelocalized, refined->world_from_camera,
-                                                              refined->num_inliers, static_cast<int>(c.landmarks.size()),
-                                                              std::nullopt});
+    return PoseFromSearchMatches(c);
   }
 };
 
@@ -455,11 +515,12 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
   }
   std::optional<FrameLocalization> tracked;
   std::vector<int> mapless_outliers;
+  std::optional<Rigid3d> predicted;
   if (s.options.tracking && s.have_pose) {
-    const Rigid3d predicted = s.velocity_known ? s.last_world_from_camera * s.velocity : s.last_world_from_camera;
-    if (s.options.bridge_uncharted) s.mapless->Flow(s.previous_pyramid, pyramid, predicted);
-    tracked = s.Track(pyramid, predicted);
-    if (!tracked) tracked = s.TrackFromPrevious(pyramid, predicted);
+    predicted = s.velocity_known ? s.last_world_from_camera * s.velocity : s.last_world_from_camera;
+    if (s.options.bridge_uncharted) s.mapless->Flow(s.previous_pyramid, pyramid, *predicted);
+    tracked = s.Track(pyramid, *predicted);
+    if (!tracked) tracked = s.TrackFromPrevious(pyramid, *predicted);
     if (!tracked && s.MayBridge(timestamp_ns)) tracked = s.TrackMapless(&mapless_outliers);
   }
   std::optional<FrameLocalization> result;
@@ -476,17 +537,11 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
   } else if (!skip_search) {
     s.lost_frames_since_search = 0;
     s.frames_since_search = 0;
-    absl::StatusOr<std::optional<FrameLocalization>> searched = s.Search(image);
+    // Where the flow puts the frame, else where the motion so far predicts it.
+    const Rigid3d* prior = tracked ? &tracked->world_from_camera : (predicted ? &*predicted : nullptr);
+    absl::StatusOr<std::optional<FrameLocalization>> searched = s.Search(image, prior, timestamp_ns);
     if (!searched.ok()) return searched.status();
-    result = *searched;
-    if (result && !s.WithinReach(result->world_from_camera, timestamp_ns)) {
-      result.reset();  // a look-alike place: reported lost rather than placed there
-    }
-    if (result && !s.SearchIsBounded(timestamp_ns) &&
-        (result->inliers < s.options.unbounded_min_inliers ||
-         result->inliers < s.options.unbounded_min_inlier_share * result->matches)) {
-      result.reset();  // nothing bounds where it may be: too weak to believe
-    }
+    result = *searched;  // lost rather than placed where it cannot be
     if (result) {
       if (tracked && !s.verified) result->flow_world_from_camera = tracked->world_from_camera;
       s.verified = true;

@@ -13,8 +13,10 @@
 //     unverified_search_interval_frames while the flow runs on projected or chained
 //     landmarks, or when tracking degraded: SIFT on the frame at about search_width_px, a few
 //     candidate keyframes from the model's retrieval index, 2D-3D matches to their
-//     landmarks, PnP RANSAC and refinement. A search that fails while the flow holds keeps
-//     the tracked pose and chains the flow from this frame;
+//     landmarks, PnP RANSAC and refinement; when that fails, the landmarks near the tracked
+//     or predicted pose matched around where it projects them (guided_search). A search
+//     that fails while the flow holds keeps the tracked pose and chains the flow from this
+//     frame;
 //   - tracked on the bridge (FrameLocalization::bridged) when the model's landmarks no
 //     longer track, in a place the scan never looked at: the pose is refined on corners
 //     the frames before followed and triangulated (mapless_tracks.h), for up to
@@ -105,6 +107,20 @@ struct LocalizerOptions {
   // before the first search after it). 12 kept small's accuracy (2.7 mm mean, 6 frames:
   // 3.3 mm) and took paper's worst pose from 19 to 14 cm.
   int max_search_wait_frames = 12;
+  // When a full search through retrieval finds no believable pose and the flow still tracks
+  // the frame (else the motion so far predicts it), the search matches around that pose
+  // (guided_matching.h): the landmarks of the guided_keyframes keyframes near it
+  // (refresh_keyframe_radius_m, _max_angle_deg) are projected into the frame and each is
+  // matched to the keypoints within guided_radius_px of where it lands, then PnP RANSAC and
+  // refinement with the search's gates. On the sim's paper shop the flow drifted up to
+  // 1.3 deg through 9 s of oblique shelf views whose searches all failed: matched against
+  // every landmark of the view, 14-23 of 220 matches were true.
+  bool guided_search = true;
+  int guided_keyframes = 10;
+  double guided_radius_px = 24;     // full-frame pixels around the landmark's projection
+  // A landmark with one keypoint in reach is matched only this close (8-bit SIFT rows, whose
+  // norm is about 512); with two or more, the ratio test decides.
+  double guided_max_distance = 250;
   int klt_window_px = 21;
   int klt_pyramid_levels = 3;
   double outlier_px = 4;            // refinement's outlier gate
@@ -141,6 +157,7 @@ struct FrameLocalization {
   // taken back out of the frames in between (SequenceLocalizer does).
   std::optional<Rigid3d> flow_world_from_camera;
   bool bridged = false;             // tracked on triangulated corners, not the model's landmarks
+  bool guided = false;              // relocalized by matching around the tracked pose (guided_search)
   bool inertial = false;            // filled from the IMU between localized frames (inertial_fill.h)
 };
 

@@ -26,6 +26,8 @@ struct Localized {
   int frames = 0;
   int localized = 0;
   int tracked = 0;
+  int relocalized = 0;
+  int guided = 0;  // relocalized by the guided search
   std::vector<double> position_error_m;  // against the builder's pose of the same frame
 };
 
@@ -47,6 +49,8 @@ Localized LocalizeScan(const RgbdScan& scan, const slam::Model& model, const Loc
     if (result->status == FrameStatus::kLost) continue;
     ++out.localized;
     out.tracked += result->status == FrameStatus::kTracked;
+    out.relocalized += result->status == FrameStatus::kRelocalized;
+    out.guided += result->guided;
     if (auto it = built.find(frame.timestamp_ns); it != built.end()) {
       out.position_error_m.push_back((it->second.translation - result->world_from_camera.translation).norm());
     }
@@ -111,6 +115,30 @@ TEST_F(LocalizerTest, AFullSearchPerFrameAlsoLocalizes) {
   EXPECT_GE(result.localized, 0.9 * result.frames);
   EXPECT_LT(Median(result.position_error_m), 0.01);
   std::cout << "median position difference to the builder's poses " << Median(result.position_error_m) << " m\n";
+}
+
+// A retrieval index that only ever answers the first keyframe: past the start, every due
+// search must find the place around the tracked pose (guided_search), or fail and leave the
+// flow to chain on unconfirmed.
+TEST_F(LocalizerTest, TheGuidedSearchFindsThePlaceWhereRetrievalCannot) {
+  ASSERT_NE(model_, nullptr);
+  slam::Model blind = *model_;
+  blind.database = features::ImageDatabase();
+  const int first_keyframe = model_->keyframes.front().id;
+  ASSERT_NE(model_->database.Get(first_keyframe), nullptr);
+  blind.database.Add(first_keyframe, *model_->database.Get(first_keyframe));
+
+  const Localized guided = LocalizeScan(*scan_, blind, {});
+  LocalizerOptions no_guided;
+  no_guided.guided_search = false;
+  const Localized unguided = LocalizeScan(*scan_, blind, no_guided);
+  std::cout << "relocalized " << guided.relocalized << " (" << guided.guided << " guided) against "
+            << unguided.relocalized << " without; median " << Median(guided.position_error_m) << " m\n";
+  EXPECT_GE(guided.localized, 0.95 * guided.frames);
+  EXPECT_EQ(unguided.guided, 0);
+  EXPECT_GE(guided.guided, 10) << "the due searches past the start";
+  EXPECT_GE(guided.relocalized, unguided.relocalized + 10);
+  EXPECT_LT(Median(guided.position_error_m), 0.01);
 }
 
 TEST_F(LocalizerTest, ABlankFrameIsLostAndTheNextRealOneIsFoundAgain) {
