@@ -68,6 +68,8 @@ int main(int argc, char** argv) {
   app.add_option("--tracking-min-inlier-share", options.tracking_min_inlier_share, "Tracked pose refused below this inlier share");
   bool no_guided = false;
   app.add_flag("--no-guided-search", no_guided, "A search that retrieval fails does not match around the tracked pose");
+  bool retrieval_first = false;
+  app.add_flag("--retrieval-first", retrieval_first, "Retrieval before matching around the tracked pose (default: after)");
   app.add_option("--guided-radius-px", options.guided_radius_px, "Guided search: window around a landmark's projection");
   bool no_bridge = false;
   app.add_flag("--no-bridge", no_bridge, "No bridge on triangulated corners through places the scan did not see");
@@ -88,6 +90,7 @@ int main(int argc, char** argv) {
   options.tracking = !no_tracking;
   options.bridge_uncharted = !no_bridge;
   options.guided_search = !no_guided;
+  if (retrieval_first) options.guided_search_first = false;
   sequence_options.fill_backwards = !no_backward_fill;
   sequence_options.correct_drift = !no_drift_correction;
   absl::StatusOr<std::unique_ptr<a3d::localization::SequenceLocalizer>> localizer =

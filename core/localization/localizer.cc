@@ -409,20 +409,27 @@ struct Localizer::State {
            found.inliers >= options.unbounded_min_inlier_share * found.matches;
   }
 
-  // SIFT, retrieval, descriptor matches to the candidates' landmarks, PnP RANSAC and
-  // refinement; when that gives no believable pose and there is a `prior`, matches around it
-  // (guided_search) instead. Retrieval comes first: where it finds the place its anchor is
-  // as good as ever (on the sim's small recording, guided searches first gave 0.13 instead
-  // of 0.11 deg of gaze error).
+  // SIFT, then with a `prior` the matches around it (guided_search; guided_search_first), and
+  // retrieval's: descriptor matches to the candidates' landmarks; PnP RANSAC and refinement
+  // on each, the first believable pose taken.
   absl::StatusOr<std::optional<FrameLocalization>> Search(const features::GrayImage& image, const Rigid3d* prior,
                                                           int64_t timestamp_ns) {
     absl::StatusOr<features::FrameFeatures> features = ExtractSearchFeatures(image, options.search_width_px, options.sift);
     if (!features.ok()) return features.status();
     if (features->keypoints.empty()) return std::optional<FrameLocalization>();
+    const bool guided = prior != nullptr && options.guided_search;
+    if (guided && options.guided_search_first) {
+      if (std::optional<FrameLocalization> found = SearchAround(*features, *prior, timestamp_ns)) return found;
+    }
     std::optional<FrameLocalization> found = SearchByRetrieval(*features);
     if (found && Believable(*found, timestamp_ns)) return found;
-    if (prior == nullptr || !options.guided_search) return std::optional<FrameLocalization>();
-    found = PoseFromSearchMatches(GuidedMatches(*features, *prior));
+    if (!guided || options.guided_search_first) return std::optional<FrameLocalization>();
+    return SearchAround(*features, *prior, timestamp_ns);
+  }
+
+  std::optional<FrameLocalization> SearchAround(const features::FrameFeatures& frame, const Rigid3d& prior,
+                                                int64_t timestamp_ns) {
+    std::optional<FrameLocalization> found = PoseFromSearchMatches(GuidedMatches(frame, prior));
     if (found && !WithinReach(found->world_from_camera, timestamp_ns)) found.reset();
     if (found) found->guided = true;
     return found;

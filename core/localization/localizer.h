@@ -11,12 +11,12 @@
 //     followed too, so a turn needs no full search (a smeared frame defeats SIFT);
 //   - relocalized (a full search) every max_frames_per_anchor frames, every
 //     unverified_search_interval_frames while the flow runs on projected or chained
-//     landmarks, or when tracking degraded: SIFT on the frame at about search_width_px, a few
-//     candidate keyframes from the model's retrieval index, 2D-3D matches to their
-//     landmarks, PnP RANSAC and refinement; when that fails, the landmarks near the tracked
-//     or predicted pose matched around where it projects them (guided_search). A search
-//     that fails while the flow holds keeps the tracked pose and chains the flow from this
-//     frame;
+//     landmarks, or when tracking degraded: SIFT on the frame at about search_width_px, the
+//     landmarks near the tracked or predicted pose matched around where it projects them
+//     (guided_search), and when that fails (or there is no such pose) a few candidate
+//     keyframes from the model's retrieval index, 2D-3D matches to their landmarks; PnP
+//     RANSAC and refinement. A search that fails while the flow holds keeps the tracked pose
+//     and chains the flow from this frame;
 //   - tracked on the bridge (FrameLocalization::bridged) when the model's landmarks no
 //     longer track, in a place the scan never looked at: the pose is refined on corners
 //     the frames before followed and triangulated (mapless_tracks.h), for up to
@@ -107,8 +107,8 @@ struct LocalizerOptions {
   // before the first search after it). 12 kept small's accuracy (2.7 mm mean, 6 frames:
   // 3.3 mm) and took paper's worst pose from 19 to 14 cm.
   int max_search_wait_frames = 12;
-  // When a full search through retrieval finds no believable pose and the flow still tracks
-  // the frame (else the motion so far predicts it), the search matches around that pose
+  // When the flow still tracks the frame (else the motion so far predicts it), a full search
+  // first matches around that pose (else only when retrieval finds no believable pose)
   // (guided_matching.h): the landmarks of the guided_keyframes keyframes near it
   // (refresh_keyframe_radius_m, _max_angle_deg) are projected into the frame and each is
   // matched to the keypoints within guided_radius_px of where it lands, then PnP RANSAC and
@@ -116,6 +116,11 @@ struct LocalizerOptions {
   // 1.3 deg through 9 s of oblique shelf views whose searches all failed: matched against
   // every landmark of the view, 14-23 of 220 matches were true.
   bool guided_search = true;
+  // Matches around the tracked pose before retrieval, which then runs only when those fail:
+  // a guided search needs no descriptor matching against the candidates' few thousand
+  // landmarks. On the sim's paper recordings it was faster (P01 25-27 against 18-22 fps) and
+  // more accurate (gaze 0.19 / 0.14 deg against 0.26 / 0.16); on small 0.13 against 0.10.
+  bool guided_search_first = true;
   int guided_keyframes = 10;
   double guided_radius_px = 24;     // full-frame pixels around the landmark's projection
   // A landmark with one keypoint in reach is matched only this close (8-bit SIFT rows, whose

@@ -128,17 +128,21 @@ TEST_F(LocalizerTest, TheGuidedSearchFindsThePlaceWhereRetrievalCannot) {
   ASSERT_NE(model_->database.Get(first_keyframe), nullptr);
   blind.database.Add(first_keyframe, *model_->database.Get(first_keyframe));
 
-  const Localized guided = LocalizeScan(*scan_, blind, {});
   LocalizerOptions no_guided;
   no_guided.guided_search = false;
   const Localized unguided = LocalizeScan(*scan_, blind, no_guided);
-  std::cout << "relocalized " << guided.relocalized << " (" << guided.guided << " guided) against "
-            << unguided.relocalized << " without; median " << Median(guided.position_error_m) << " m\n";
-  EXPECT_GE(guided.localized, 0.95 * guided.frames);
   EXPECT_EQ(unguided.guided, 0);
-  EXPECT_GE(guided.guided, 10) << "the due searches past the start";
-  EXPECT_GE(guided.relocalized, unguided.relocalized + 10);
-  EXPECT_LT(Median(guided.position_error_m), 0.01);
+  LocalizerOptions retrieval_first;  // guided only where retrieval fails
+  retrieval_first.guided_search_first = false;
+  for (const LocalizerOptions& options : {LocalizerOptions(), retrieval_first}) {
+    const Localized guided = LocalizeScan(*scan_, blind, options);
+    std::cout << "relocalized " << guided.relocalized << " (" << guided.guided << " guided) against "
+              << unguided.relocalized << " without; median " << Median(guided.position_error_m) << " m\n";
+    EXPECT_GE(guided.localized, 0.95 * guided.frames);
+    EXPECT_GE(guided.guided, 10) << "the due searches past the start";
+    EXPECT_GE(guided.relocalized, unguided.relocalized + 10);
+    EXPECT_LT(Median(guided.position_error_m), 0.01);
+  }
 }
 
 TEST_F(LocalizerTest, ABlankFrameIsLostAndTheNextRealOneIsFoundAgain) {
