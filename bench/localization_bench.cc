@@ -70,6 +70,7 @@ int main(int argc, char** argv) {
   app.add_flag("--no-guided-search", no_guided, "A search that retrieval fails does not match around the tracked pose");
   bool retrieval_first = false;
   app.add_flag("--retrieval-first", retrieval_first, "Retrieval before matching around the tracked pose (default: after)");
+  app.add_option("--guided-search-width-px", options.guided_search_width_px, "A guided search's SIFT at about this width (0: --search-width-px)");
   app.add_option("--guided-radius-px", options.guided_radius_px, "Guided search: window around a landmark's projection");
   bool no_bridge = false;
   app.add_flag("--no-bridge", no_bridge, "No bridge on triangulated corners through places the scan did not see");

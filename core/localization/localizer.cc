@@ -414,11 +414,19 @@ struct Localizer::State {
   // on each, the first believable pose taken.
   absl::StatusOr<std::optional<FrameLocalization>> Search(const features::GrayImage& image, const Rigid3d* prior,
                                                           int64_t timestamp_ns) {
+    const bool guided = prior != nullptr && options.guided_search;
+    const bool coarse_guided = guided && options.guided_search_first && options.guided_search_width_px > 0 &&
+                               options.guided_search_width_px != options.search_width_px;
+    if (coarse_guided) {
+      absl::StatusOr<features::FrameFeatures> coarse =
+          ExtractSearchFeatures(image, options.guided_search_width_px, options.sift);
+      if (!coarse.ok()) return coarse.status();
+      if (std::optional<FrameLocalization> found = SearchAround(*coarse, *prior, timestamp_ns)) return found;
+    }
     absl::StatusOr<features::FrameFeatures> features = ExtractSearchFeatures(image, options.search_width_px, options.sift);
     if (!features.ok()) return features.status();
     if (features->keypoints.empty()) return std::optional<FrameLocalization>();
-    const bool guided = prior != nullptr && options.guided_search;
-    if (guided && options.guided_search_first) {
+    if (guided && options.guided_search_first && !coarse_guided) {
       if (std::optional<FrameLocalization> found = SearchAround(*features, *prior, timestamp_ns)) return found;
     }
     std::optional<FrameLocalization> found = SearchByRetrieval(*features);

@@ -121,6 +121,9 @@ struct LocalizerOptions {
   // landmarks. On the sim's paper recordings it was faster (P01 25-27 against 18-22 fps) and
   // more accurate (gaze 0.19 / 0.14 deg against 0.26 / 0.16); on small 0.13 against 0.10.
   bool guided_search_first = true;
+  // A guided search before retrieval runs SIFT at about this width (0: search_width_px); when
+  // it fails, retrieval's SIFT runs at search_width_px.
+  int guided_search_width_px = 0;
   int guided_keyframes = 10;
   double guided_radius_px = 24;     // full-frame pixels around the landmark's projection
   // A landmark with one keypoint in reach is matched only this close (8-bit SIFT rows, whose
