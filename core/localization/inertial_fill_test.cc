@@ -94,6 +94,17 @@ Fixture MakeFixture(double seconds, double lost_from_s, double lost_to_s, bool t
   return f;
 }
 
+// Vision's last `count` frames before `first_lost` drift away, linearly up to `final_deg`
+// about y (flow degrading into a loss).
+void DriftIntoTheLoss(size_t first_lost, size_t count, double final_deg, Fixture* f) {
+  for (size_t k = 1; k <= count; ++k) {
+    FrameLocalization& frame = f->frames[first_lost - k];
+    const double drift_deg = final_deg * static_cast<double>(count + 1 - k) / static_cast<double>(count);
+    frame.world_from_camera.rotation =
+        frame.world_from_camera.rotation * Eigen::Quaterniond(Eigen::AngleAxisd(drift_deg / kDegPerRad, Eigen::Vector3d::UnitY()));
+  }
+}
+
 TEST(InertialFillTest, CalibrationFindsTheImuAxesAndGravityInTheModelsFrame) {
   const Fixture f = MakeFixture(20, 100, 100);
   absl::StatusOr<ImuCalibration> calibration = CalibrateImu(f.frames, f.imu, InertialFillOptions());
@@ -188,12 +199,7 @@ TEST(InertialFillTest, VisionThatDriftedIntoTheLossIsReplacedNotTrusted) {
   Fixture f = MakeFixture(20, 8, 12.5);
   // Vision's last 8 frames before the loss drift away, to 5 deg (flow degrading into it).
   const size_t first_lost = 8 * 24;
-  for (size_t k = 1; k <= 8; ++k) {
-    FrameLocalization& frame = f.frames[first_lost - k];
-    const double drift_deg = 5.0 * (9 - k) / 8;
-    frame.world_from_camera.rotation =
-        frame.world_from_camera.rotation * Eigen::Quaterniond(Eigen::AngleAxisd(drift_deg / kDegPerRad, Eigen::Vector3d::UnitY()));
-  }
+  DriftIntoTheLoss(first_lost, 8, 5.0, &f);
   absl::StatusOr<InertialFillReport> report = FillLostFramesFromImu(&f.frames, f.imu, InertialFillOptions());
   ASSERT_TRUE(report.ok()) << report.status();
   ASSERT_TRUE(report->gaps[0].filled) << report->gaps[0].reason;
@@ -227,12 +233,7 @@ TEST(InertialFillTest, VisionThatDriftedLessThanTheRefusalIsReplacedToo) {
   // vision's own noise (as paper P01's did with the guided search).
   Fixture f = MakeFixture(20, 8, 12.5);
   const size_t first_lost = 8 * 24;
-  for (size_t k = 1; k <= 17; ++k) {
-    FrameLocalization& frame = f.frames[first_lost - k];
-    const double drift_deg = 2.0 * (18 - k) / 17;
-    frame.world_from_camera.rotation =
-        frame.world_from_camera.rotation * Eigen::Quaterniond(Eigen::AngleAxisd(drift_deg / kDegPerRad, Eigen::Vector3d::UnitY()));
-  }
+  DriftIntoTheLoss(first_lost, 17, 2.0, &f);
   std::vector<FrameLocalization> kept = f.frames;
   InertialFillOptions no_replacing;
   no_replacing.max_replace_s = 0;
