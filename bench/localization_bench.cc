@@ -66,6 +66,8 @@ int main(int argc, char** argv) {
   app.add_option("--max-search-turn-deg-s", options.max_search_turn_deg_s, "A due search waits while the camera turns faster");
   app.add_option("--search-width-px", options.search_width_px, "A full search shrinks the frame to about this width");
   app.add_option("--tracking-min-inlier-share", options.tracking_min_inlier_share, "Tracked pose refused below this inlier share");
+  bool no_backoff = false;
+  app.add_flag("--no-search-backoff", no_backoff, "Search every unverified interval however many searches failed");
   bool no_guided = false;
   app.add_flag("--no-guided-search", no_guided, "A search that retrieval fails does not match around the tracked pose");
   bool retrieval_first = false;
@@ -91,6 +93,7 @@ int main(int argc, char** argv) {
   options.tracking = !no_tracking;
   options.bridge_uncharted = !no_bridge;
   options.guided_search = !no_guided;
+  options.search_backoff = !no_backoff;
   if (retrieval_first) options.guided_search_first = false;
   sequence_options.fill_backwards = !no_backward_fill;
   sequence_options.correct_drift = !no_drift_correction;

@@ -57,6 +57,7 @@ absl::Status ReadLocalizerParameters(const json& p, localization::LocalizerOptio
   A3D_ASSIGN_OR_RETURN(o->bridge_max_s, DoubleParameterIn(p, "bridge_max_s", o->bridge_max_s, 0, 600));
   A3D_ASSIGN_OR_RETURN(o->guided_search, BoolParameter(p, "guided_search", o->guided_search));
   A3D_ASSIGN_OR_RETURN(o->guided_search_first, BoolParameter(p, "guided_search_first", o->guided_search_first));
+  A3D_ASSIGN_OR_RETURN(o->search_backoff, BoolParameter(p, "search_backoff", o->search_backoff));
   A3D_ASSIGN_OR_RETURN(o->guided_radius_px, DoubleParameterIn(p, "guided_radius_px", o->guided_radius_px, 1, 500));
   A3D_ASSIGN_OR_RETURN(o->guided_keyframes, IntParameterIn(p, "guided_keyframes", o->guided_keyframes, 1, 100));
   return absl::OkStatus();
@@ -306,7 +307,7 @@ absl::StatusOr<LocalizeRecordingParameters> LocalizeRecordingParametersFrom(cons
       p, {"model", "format", "tracking", "retrieval_candidates", "min_inliers", "tracking_min_inliers",
           "max_frames_per_anchor", "ransac_threshold_px", "ransac_iterations", "match_ratio", "max_features",
           "max_jump_m", "max_speed_m_s", "search_width_px", "fill_backwards", "correct_drift", "max_fill_frames",
-          "max_frames", "scan_id", "bridge_uncharted", "bridge_max_s", "guided_search", "guided_search_first", "guided_radius_px", "guided_keyframes",
+          "max_frames", "scan_id", "bridge_uncharted", "bridge_max_s", "guided_search", "guided_search_first", "search_backoff", "guided_radius_px", "guided_keyframes",
           "imu", "imu_max_gap_s"}));
   LocalizeRecordingParameters out;
   A3D_ASSIGN_OR_RETURN(out.model, StringParameter(p, "model", ""));
@@ -380,6 +381,8 @@ absl::StatusOr<StageResult> RunLocalizeRecording(const StageContext& context) {
                                 [](const FrameLocalization& frame) { return frame.bridged; })},
       {"guided", std::count_if(localized.frames.begin(), localized.frames.end(),
                                [](const FrameLocalization& frame) { return frame.guided; })},
+      {"searches", std::count_if(localized.frames.begin(), localized.frames.end(),
+                                 [](const FrameLocalization& frame) { return frame.searched; })},
       {"backward_filled", localized.backward_filled},
       {"drift_corrected", localized.drift_corrected},
       {"tracking", parameters.sequence.localizer.tracking},

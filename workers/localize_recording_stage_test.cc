@@ -268,6 +268,7 @@ TEST(LocalizeRecordingParameters, DefaultsAreTheLocalizersAndValuesAreBounded) {
   EXPECT_EQ(defaults->sequence.localizer.max_frames_per_anchor, localizer.max_frames_per_anchor);
   EXPECT_EQ(defaults->max_frames, 0);
   EXPECT_TRUE(defaults->sequence.localizer.guided_search);
+  EXPECT_TRUE(defaults->sequence.localizer.search_backoff);
   EXPECT_EQ(defaults->sequence.localizer.guided_keyframes, localizer.guided_keyframes);
   EXPECT_TRUE(defaults->sequence.fill_backwards);
   EXPECT_EQ(defaults->sequence.max_fill_frames, localization::SequenceLocalizerOptions().max_fill_frames);

@@ -146,8 +146,12 @@ struct Localizer::State {
 
   // Frames of flow before the next full search.
   int SearchInterval() const {
-    return verified ? options.max_frames_per_anchor : std::min(options.max_frames_per_anchor, options.unverified_search_interval_frames);
+    if (verified) return options.max_frames_per_anchor;
+    // Doubled after each search that failed while the flow held (search_backoff).
+    const int doublings = options.search_backoff ? std::min(failed_searches, 4) : 0;
+    return std::min(options.max_frames_per_anchor, options.unverified_search_interval_frames << doublings);
   }
+  int failed_searches = 0;  // in a row, while the flow held
 
   // Up to `max_count` keyframes near `world_from_camera` that looked the same way, nearest first.
   std::vector<int> NearbyKeyframes(const Rigid3d& world_from_camera, int max_count) const {
@@ -539,6 +543,7 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
     if (!tracked && s.MayBridge(timestamp_ns)) tracked = s.TrackMapless(&mapless_outliers);
   }
   std::optional<FrameLocalization> result;
+  bool ran_search = false;
   const bool skip_search = s.options.tracking && !s.have_pose && s.have_last_good &&
                            ++s.lost_frames_since_search < s.options.lost_search_interval_frames;
   // Counted from the last search, not the anchor: a turn re-anchors the flow every few frames.
@@ -550,6 +555,7 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
       s.ReanchorOnTrackedFrame(pyramid, tracked->world_from_camera);
     }
   } else if (!skip_search) {
+    ran_search = true;
     s.lost_frames_since_search = 0;
     s.frames_since_search = 0;
     // Where the flow puts the frame, else where the motion so far predicts it.
@@ -560,6 +566,7 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
     if (result) {
       if (tracked && !s.verified) result->flow_world_from_camera = tracked->world_from_camera;
       s.verified = true;
+      s.failed_searches = 0;
       s.followed = std::move(s.searched_landmarks);
       s.tracked_pixels.clear();  // the search frame is the anchor: its pixels are the anchor pixels
       for (const FollowedLandmark& f : s.followed) s.tracked_pixels.push_back(f.anchor_pixel);
@@ -570,6 +577,7 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
       // keep the tracked pose and chain the flow from this frame.
       result = tracked;
       s.ReanchorOnTrackedFrame(pyramid, tracked->world_from_camera);
+      ++s.failed_searches;
     } else {
       s.followed.clear();
     }
@@ -580,13 +588,16 @@ absl::StatusOr<FrameLocalization> Localizer::Localize(const features::GrayImage&
   if (!result) {
     s.have_pose = false;
     s.velocity_known = false;
+    s.failed_searches = 0;
     s.followed.clear();
     s.mapless->Clear();
     FrameLocalization lost;
     lost.timestamp_ns = timestamp_ns;
+    lost.searched = ran_search;
     return lost;
   }
   result->timestamp_ns = timestamp_ns;
+  result->searched = ran_search;
   if (!result->bridged) s.last_map_timestamp_ns = timestamp_ns;
   if (s.options.tracking && s.options.bridge_uncharted) {
     s.mapless->Update(WrapGray(image), result->world_from_camera,

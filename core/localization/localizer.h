@@ -97,6 +97,10 @@ struct LocalizerOptions {
   // Chained or refreshed flow drifts (the projected landmarks inherit the pose's error):
   // until a full search confirms the place again, one runs every this many frames.
   int unverified_search_interval_frames = 3;
+  // ... doubled (up to max_frames_per_anchor) after each search in a row that failed while the
+  // flow held: on the sim's paper P02 runs of 12-17 searches failed every 3 frames through
+  // views the keyframes lack, at 200 ms each (SIFT), while the flow tracked 300-390 landmarks.
+  bool search_backoff = true;
   // A due search (not one forced by a tracking failure) waits while the camera turns faster
   // than this: the frame is smeared and SIFT finds nothing (on the sim's glasses video most
   // searches during turns above 45 deg/s failed, at 100-300 ms each). 0: never wait.
@@ -166,6 +170,7 @@ struct FrameLocalization {
   std::optional<Rigid3d> flow_world_from_camera;
   bool bridged = false;             // tracked on triangulated corners, not the model's landmarks
   bool guided = false;              // relocalized by matching around the tracked pose (guided_search)
+  bool searched = false;            // a full search ran on this frame (found the place or not)
   bool inertial = false;            // filled from the IMU between localized frames (inertial_fill.h)
 };
 

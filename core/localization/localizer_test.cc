@@ -28,6 +28,7 @@ struct Localized {
   int tracked = 0;
   int relocalized = 0;
   int guided = 0;  // relocalized by the guided search
+  int searches = 0;  // frames on which a full search ran
   std::vector<double> position_error_m;  // against the builder's pose of the same frame
 };
 
@@ -46,6 +47,7 @@ Localized LocalizeScan(const RgbdScan& scan, const slam::Model& model, const Loc
     EXPECT_TRUE(result.ok()) << result.status();
     if (!result.ok()) return out;
     ++out.frames;
+    out.searches += result->searched;
     if (result->status == FrameStatus::kLost) continue;
     ++out.localized;
     out.tracked += result->status == FrameStatus::kTracked;
@@ -143,6 +145,27 @@ TEST_F(LocalizerTest, TheGuidedSearchFindsThePlaceWhereRetrievalCannot) {
     EXPECT_GE(guided.relocalized, unguided.relocalized + 10);
     EXPECT_LT(Median(guided.position_error_m), 0.01);
   }
+}
+
+// With retrieval blind and no guided search, past the start every search fails while the
+// flow holds: the back-off spaces them out (3, 6, then every 10 frames) instead of searching
+// every 3 frames, and the flow still localizes the scan.
+TEST_F(LocalizerTest, SearchesThatKeepFailingWhileTheFlowHoldsAreSpacedOut) {
+  ASSERT_NE(model_, nullptr);
+  slam::Model blind = *model_;
+  blind.database = features::ImageDatabase();
+  const int first_keyframe = model_->keyframes.front().id;
+  blind.database.Add(first_keyframe, *model_->database.Get(first_keyframe));
+  LocalizerOptions backoff;
+  backoff.guided_search = false;
+  LocalizerOptions no_backoff = backoff;
+  no_backoff.search_backoff = false;
+  const Localized spaced = LocalizeScan(*scan_, blind, backoff);
+  const Localized every_third = LocalizeScan(*scan_, blind, no_backoff);
+  std::cout << "searches " << spaced.searches << " with the back-off, " << every_third.searches << " without\n";
+  EXPECT_GE(spaced.localized, 0.95 * spaced.frames);
+  EXPECT_GT(every_third.searches, 0.25 * every_third.frames) << "every third frame, as good as";
+  EXPECT_LT(spaced.searches, 0.5 * every_third.searches);
 }
 
 TEST_F(LocalizerTest, ABlankFrameIsLostAndTheNextRealOneIsFoundAgain) {
