@@ -357,33 +357,45 @@ struct Localizer::State {
                              static_cast<int>(c.landmarks.size()), std::nullopt};
   }
 
-  // The landmarks of the keyframes near `prior`, each matched to the keypoints around where
-  // `prior` projects it (LocalizerOptions::guided_search, guided_matching.h).
-  Correspondences GuidedMatches(const features::FrameFeatures& features, const Rigid3d& prior) {
-    std::vector<int> landmark_ids;
+  // The landmarks of `keyframe_ids`, each once (a landmark seen by two keyframes would
+  // otherwise be its own second-nearest neighbour and fail the ratio test), with a
+  // descriptor row each, so they are matched in one pass.
+  struct KeyframeLandmarks {
+    std::vector<int> landmarks;
+    features::Descriptors descriptors;
+  };
+  KeyframeLandmarks LandmarksOfKeyframes(const std::vector<int>& keyframe_ids) {
+    KeyframeLandmarks out;
     std::vector<const uint8_t*> rows;
     std::unordered_set<int> seen;
-    for (int keyframe_id : NearbyKeyframes(prior, options.guided_keyframes)) {
+    for (int keyframe_id : keyframe_ids) {
       const auto& [descriptors, landmarks] = LandmarksOf(keyframe_id);
       for (size_t i = 0; i < landmarks.size(); ++i) {
         if (!seen.insert(landmarks[i]).second) continue;
-        landmark_ids.push_back(landmarks[i]);
+        out.landmarks.push_back(landmarks[i]);
         rows.push_back(&descriptors(static_cast<Eigen::Index>(i), 0));
       }
     }
-    std::vector<Eigen::Vector3d> points_world;
-    features::Descriptors point_descriptors(static_cast<Eigen::Index>(rows.size()), 128);
+    out.descriptors.resize(static_cast<Eigen::Index>(rows.size()), 128);
     for (size_t i = 0; i < rows.size(); ++i) {
-      points_world.push_back(model->landmarks[landmark_ids[i]].position_world);
-      std::copy(rows[i], rows[i] + 128, &point_descriptors(static_cast<Eigen::Index>(i), 0));
+      std::copy(rows[i], rows[i] + 128, &out.descriptors(static_cast<Eigen::Index>(i), 0));
     }
+    return out;
+  }
+
+  // The landmarks of the keyframes near `prior`, each matched to the keypoints around where
+  // `prior` projects it (LocalizerOptions::guided_search, guided_matching.h).
+  Correspondences GuidedMatches(const features::FrameFeatures& features, const Rigid3d& prior) {
+    const KeyframeLandmarks near = LandmarksOfKeyframes(NearbyKeyframes(prior, options.guided_keyframes));
+    std::vector<Eigen::Vector3d> points_world;
+    for (int landmark : near.landmarks) points_world.push_back(model->landmarks[landmark].position_world);
     GuidedMatchOptions guided;
     guided.radius_px = options.guided_radius_px;
     guided.ratio = options.match_ratio;
     guided.max_distance = options.guided_max_distance;
     Correspondences c;
-    for (const GuidedMatch& match : MatchAroundPose(features, camera, prior, points_world, point_descriptors, guided)) {
-      Add(landmark_ids[match.point], features.keypoints[match.keypoint].pixel.cast<double>(), &c);
+    for (const GuidedMatch& match : MatchAroundPose(features, camera, prior, points_world, near.descriptors, guided)) {
+      Add(near.landmarks[match.point], features.keypoints[match.keypoint].pixel.cast<double>(), &c);
     }
     return c;
   }
@@ -449,27 +461,17 @@ struct Localizer::State {
 
   std::optional<FrameLocalization> SearchByRetrieval(const features::FrameFeatures& frame) {
     const features::BowVector bow = model->vocabulary.Transform(frame.descriptors);
-    // The candidates' landmarks, each once (a landmark seen by two candidates would
-    // otherwise be its own second-nearest neighbour and fail the ratio test), matched in one
-    // pass: half the descriptor distances of matching keyframe by keyframe.
-    std::vector<int> train_landmarks;
-    std::vector<const uint8_t*> train_rows;
-    std::unordered_set<int> seen;
+    // The candidates' landmarks matched in one pass: half the descriptor distances of
+    // matching keyframe by keyframe.
+    std::vector<int> candidates;
     for (const features::ImageQueryResult& candidate : model->database.Query(bow, options.retrieval_candidates)) {
-      const auto& [descriptors, landmarks] = LandmarksOf(candidate.image_id);
-      for (size_t i = 0; i < landmarks.size(); ++i) {
-        if (!seen.insert(landmarks[i]).second) continue;
-        train_landmarks.push_back(landmarks[i]);
-        train_rows.push_back(&descriptors(static_cast<Eigen::Index>(i), 0));
-      }
+      candidates.push_back(candidate.image_id);
     }
-    features::Descriptors train(static_cast<Eigen::Index>(train_rows.size()), 128);
-    for (size_t i = 0; i < train_rows.size(); ++i) {
-      std::copy(train_rows[i], train_rows[i] + 128, &train(static_cast<Eigen::Index>(i), 0));
-    }
+    const KeyframeLandmarks train = LandmarksOfKeyframes(candidates);
     Correspondences c;
-    for (const features::DescriptorMatch& match : features::MatchDescriptors(frame.descriptors, train, options.match_ratio)) {
-      Add(train_landmarks[match.train], frame.keypoints[match.query].pixel.cast<double>(), &c);
+    for (const features::DescriptorMatch& match :
+         features::MatchDescriptors(frame.descriptors, train.descriptors, options.match_ratio)) {
+      Add(train.landmarks[match.train], frame.keypoints[match.query].pixel.cast<double>(), &c);
     }
     return PoseFromSearchMatches(c);
   }

@@ -119,16 +119,22 @@ TEST_F(LocalizerTest, AFullSearchPerFrameAlsoLocalizes) {
   std::cout << "median position difference to the builder's poses " << Median(result.position_error_m) << " m\n";
 }
 
+// The model with a retrieval index that holds only its first keyframe.
+slam::Model WithRetrievalBlindPastTheFirstKeyframe(const slam::Model& model) {
+  slam::Model blind = model;
+  blind.database = features::ImageDatabase();
+  const int first_keyframe = model.keyframes.front().id;
+  blind.database.Add(first_keyframe, *model.database.Get(first_keyframe));
+  return blind;
+}
+
 // A retrieval index that only ever answers the first keyframe: past the start, every due
 // search must find the place around the tracked pose (guided_search), or fail and leave the
 // flow to chain on unconfirmed.
 TEST_F(LocalizerTest, TheGuidedSearchFindsThePlaceWhereRetrievalCannot) {
   ASSERT_NE(model_, nullptr);
-  slam::Model blind = *model_;
-  blind.database = features::ImageDatabase();
-  const int first_keyframe = model_->keyframes.front().id;
-  ASSERT_NE(model_->database.Get(first_keyframe), nullptr);
-  blind.database.Add(first_keyframe, *model_->database.Get(first_keyframe));
+  ASSERT_NE(model_->database.Get(model_->keyframes.front().id), nullptr);
+  const slam::Model blind = WithRetrievalBlindPastTheFirstKeyframe(*model_);
 
   LocalizerOptions no_guided;
   no_guided.guided_search = false;
@@ -152,10 +158,7 @@ TEST_F(LocalizerTest, TheGuidedSearchFindsThePlaceWhereRetrievalCannot) {
 // every 3 frames, and the flow still localizes the scan.
 TEST_F(LocalizerTest, SearchesThatKeepFailingWhileTheFlowHoldsAreSpacedOut) {
   ASSERT_NE(model_, nullptr);
-  slam::Model blind = *model_;
-  blind.database = features::ImageDatabase();
-  const int first_keyframe = model_->keyframes.front().id;
-  blind.database.Add(first_keyframe, *model_->database.Get(first_keyframe));
+  const slam::Model blind = WithRetrievalBlindPastTheFirstKeyframe(*model_);
   LocalizerOptions backoff;
   backoff.guided_search = false;
   LocalizerOptions no_backoff = backoff;
