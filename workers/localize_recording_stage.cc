@@ -258,6 +258,24 @@ json GapsJson(const std::vector<localization::InertialGap>& gaps) {
   return out;
 }
 
+// The stretches between searches (InertialFillOptions::replace_drift): how many, how many
+// replaced, and why the others were not.
+json DriftJson(const std::vector<localization::InertialDriftStretch>& stretches, int replaced_frames) {
+  int replaced = 0;
+  json kept = json::object();
+  for (const localization::InertialDriftStretch& stretch : stretches) {
+    if (stretch.replaced) {
+      ++replaced;
+    } else {
+      kept[stretch.reason] = kept.value(stretch.reason, 0) + 1;
+    }
+  }
+  return {{"stretches", stretches.size()},
+          {"replaced_stretches", replaced},
+          {"replaced_frames", replaced_frames},
+          {"kept", kept}};
+}
+
 // Fills what vision lost from the recording's IMU stream; the "imu" section of report.json.
 // An IMU that cannot be used is a warning, never a failed job: the vision poses stand.
 json FillFromImu(const Recording& recording, const LocalizeRecordingParameters& parameters,
@@ -283,7 +301,10 @@ json FillFromImu(const Recording& recording, const LocalizeRecordingParameters& 
   out["filled_frames"] = report->filled_frames;
   out["replaced_frames"] = report->replaced_frames;
   out["gaps"] = GapsJson(report->gaps);
-  if (!report->gaps.empty()) out["calibration"] = CalibrationJson(report->calibration);
+  if (!report->gaps.empty() || parameters.inertial.replace_drift) {
+    out["calibration"] = CalibrationJson(report->calibration);
+  }
+  if (parameters.inertial.replace_drift) out["drift"] = DriftJson(report->drift, report->drift_replaced_frames);
   return out;
 }
 
@@ -308,7 +329,8 @@ absl::StatusOr<LocalizeRecordingParameters> LocalizeRecordingParametersFrom(cons
           "max_frames_per_anchor", "ransac_threshold_px", "ransac_iterations", "match_ratio", "max_features",
           "max_jump_m", "max_speed_m_s", "search_width_px", "fill_backwards", "correct_drift", "max_fill_frames",
           "max_frames", "scan_id", "bridge_uncharted", "bridge_max_s", "guided_search", "guided_search_first", "search_backoff", "guided_radius_px", "guided_keyframes",
-          "imu", "imu_max_gap_s"}));
+          "imu", "imu_max_gap_s", "imu_replace_drift",
+          "imu_drift_max_s", "imu_drift_replace_above_deg"}));
   LocalizeRecordingParameters out;
   A3D_ASSIGN_OR_RETURN(out.model, StringParameter(p, "model", ""));
   A3D_ASSIGN_OR_RETURN(out.format, StringParameter(p, "format", out.format));
@@ -317,6 +339,11 @@ absl::StatusOr<LocalizeRecordingParameters> LocalizeRecordingParametersFrom(cons
   A3D_ASSIGN_OR_RETURN(out.max_frames, IntParameterIn(p, "max_frames", 0, 0, 100'000'000));
   A3D_ASSIGN_OR_RETURN(out.imu, BoolParameter(p, "imu", out.imu));
   A3D_ASSIGN_OR_RETURN(out.inertial.max_gap_s, DoubleParameterIn(p, "imu_max_gap_s", out.inertial.max_gap_s, 0, 600));
+  A3D_ASSIGN_OR_RETURN(out.inertial.replace_drift, BoolParameter(p, "imu_replace_drift", out.inertial.replace_drift));
+  A3D_ASSIGN_OR_RETURN(out.inertial.drift_max_s,
+                       DoubleParameterIn(p, "imu_drift_max_s", out.inertial.drift_max_s, 0, 60));
+  A3D_ASSIGN_OR_RETURN(out.inertial.drift_replace_above_deg,
+                       DoubleParameterIn(p, "imu_drift_replace_above_deg", out.inertial.drift_replace_above_deg, 0, 10));
   // scan_id chooses the model on the server (server/README.md); the stage only checks it.
   A3D_ASSIGN_OR_RETURN(const int64_t scan_id, IntParameter(p, "scan_id", 0));
   if (scan_id < 0) return absl::InvalidArgumentError("parameter 'scan_id' must be a scan id (> 0)");

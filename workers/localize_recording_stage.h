@@ -23,13 +23,18 @@
 // (0.8), max_features (1500), max_jump_m (0.5), max_speed_m_s (1.5), search_width_px (640),
 // fill_backwards (true), correct_drift (true), max_fill_frames (48), max_frames (0: all),
 // imu (true: fill lost stretches from the recording's "imu" stream when it has one,
-// core/localization/inertial_fill.h), imu_max_gap_s (10), scan_id (read by the server only,
+// core/localization/inertial_fill.h), imu_max_gap_s (10), imu_replace_drift (true: the
+// tracked frames between two searches get the IMU's poses where vision drifted from the
+// gyroscope, InertialFillOptions::replace_drift), imu_drift_max_s (3),
+// imu_drift_replace_above_deg (0.25), scan_id (read by the server only,
 // to choose the model). Defaults are LocalizerOptions', SequenceLocalizerOptions' and
 // InertialFillOptions'.
 //
 // With an IMU stream, frames.csv gains `inertial` (1: filled from the IMU) and report.json an
-// "imu" section: whether it was used (or why not), the calibration it found and every lost
-// stretch with whether it was filled or why not. Without one the report says so.
+// "imu" section: whether it was used (or why not), the calibration it found, every lost
+// stretch with whether it was filled or why not, and (imu_replace_drift) "drift": the
+// stretches between searches, how many were replaced and why the others were kept. Without
+// one the report says so.
 
 #include <string>
 

@@ -109,7 +109,13 @@ void ExpectBlankStretchFilledFromImu(const fs::path& dir, const RgbdScan& scan,
   const nlohmann::json& report = result->summary;
   std::cout << "imu: " << report["imu"].dump() << "\n";
   ASSERT_EQ(report["imu"]["used"], true) << report["imu"].dump();
-  EXPECT_EQ(report["lost"].get<int>() + report["inertial"].get<int>(), vision_only->summary["lost"].get<int>());
+  EXPECT_EQ(report["lost"].get<int>() + report["imu"]["filled_frames"].get<int>(),
+            vision_only->summary["lost"].get<int>());
+  // The IMU's poses: the lost frames filled, the vision frames a fill replaced, and the
+  // drifted tracked frames between searches.
+  EXPECT_EQ(report["inertial"].get<int>(), report["imu"]["filled_frames"].get<int>() +
+                                               report["imu"]["replaced_frames"].get<int>() +
+                                               report["imu"]["drift"]["replaced_frames"].get<int>());
   EXPECT_GE(report["inertial"].get<int>(), kBlankFrames);
   EXPECT_LT(report["imu"]["calibration"]["gravity_m_s2"].get<double>(), 10.3);
   EXPECT_GT(report["imu"]["calibration"]["gravity_m_s2"].get<double>(), 9.3);

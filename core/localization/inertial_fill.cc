@@ -429,6 +429,62 @@ double PropagateOrientation(const std::vector<FrameLocalization>& frames, const 
   return kDegPerRad * correction.norm();
 }
 
+// The IMU's positions at `query_frames` (ascending): the accelerometer's double integral
+// from the first of them, in world axes by `orientation`, minus gravity, plus a per-axis
+// quadratic (start, velocity, a constant acceleration error) fitted by least squares to the
+// vision positions of the anchors among them (is_anchor), which must be first and last.
+struct ImuPositions {
+  std::vector<Eigen::Vector3d> at_query;  // one per query frame
+  double anchor_rms_m = 0;                // of the fit at the anchors
+};
+
+template <typename IsAnchorFn>
+ImuPositions FitImuPositions(const std::vector<FrameLocalization>& frames, const std::vector<ImuSample>& imu,
+                             const ImuCalibration& calibration, const OrientationTrack& orientation,
+                             const std::vector<size_t>& query_frames, const IsAnchorFn& is_anchor) {
+  std::vector<int64_t> queries;
+  for (size_t i : query_frames) queries.push_back(frames[i].timestamp_ns);
+  const int64_t t_start = queries.front(), t_end = queries.back();
+  const DoubleIntegrals integrals = IntegrateTwice(imu, calibration.camera_from_imu, calibration.accel_bias_m_s2,
+                                                   t_start, queries, [&](int64_t t) { return orientation.At(t); });
+  const double span_s = Seconds(t_end - t_start);
+  auto integrated = [&](size_t q) {
+    const double tau = Seconds(queries[q] - t_start);
+    return Eigen::Vector3d(integrals.force[q] + 0.5 * tau * tau * calibration.gravity_world_m_s2);
+  };
+  size_t anchor_count = 0;
+  for (size_t i : query_frames) anchor_count += is_anchor(i) ? 1 : 0;
+  Eigen::MatrixXd design(anchor_count, 3);
+  Eigen::MatrixXd targets(anchor_count, 3);
+  for (size_t q = 0, row = 0; q < query_frames.size(); ++q) {
+    const size_t i = query_frames[q];
+    if (!is_anchor(i)) continue;
+    const double s = Seconds(queries[q] - t_start) / span_s;  // normalized for conditioning
+    design.row(row) << 1, s, s * s;
+    targets.row(row) = (frames[i].world_from_camera.translation - integrated(q)).transpose();
+    ++row;
+  }
+  const Eigen::MatrixXd coefficients = design.colPivHouseholderQr().solve(targets);
+  ImuPositions out;
+  out.anchor_rms_m = std::sqrt((design * coefficients - targets).rowwise().squaredNorm().mean());
+  for (size_t q = 0; q < query_frames.size(); ++q) {
+    const double s = Seconds(queries[q] - t_start) / span_s;
+    out.at_query.push_back(integrated(q) + (Eigen::RowVector3d(1, s, s * s) * coefficients).transpose());
+  }
+  return out;
+}
+
+// A frame whose pose the IMU now gives: tracked, `inertial`, no vision inliers.
+void SetInertialPose(const Rigid3d& world_from_camera, FrameLocalization* frame) {
+  frame->status = FrameStatus::kTracked;
+  frame->inertial = true;
+  frame->bridged = false;
+  frame->inliers = 0;
+  frame->matches = 0;
+  frame->flow_world_from_camera.reset();
+  frame->world_from_camera = world_from_camera;
+}
+
 // Fills frames (frame_before, frame_after) exclusive, or says why not.
 void FillGap(std::vector<FrameLocalization>& frames, const std::vector<ImuSample>& imu,
              const ImuCalibration& calibration, const InertialFillOptions& options, InertialGap* gap) {
@@ -506,34 +562,12 @@ void FillGap(std::vector<FrameLocalization>& frames, const std::vector<ImuSample
     if (i > frame_after) orientation.Add(frames[i].timestamp_ns, frames[i].world_from_camera.rotation);
   }
   // Positions: the double integral plus a per-axis quadratic fitted to the anchors.
-  std::vector<size_t> anchor_frames = anchors.before;
-  anchor_frames.insert(anchor_frames.end(), anchors.after.begin(), anchors.after.end());
   std::vector<size_t> query_frames = anchors.before;
   for (size_t i = frame_before + 1; i < frame_after; ++i) query_frames.push_back(i);
   query_frames.insert(query_frames.end(), anchors.after.begin(), anchors.after.end());
-  std::vector<int64_t> queries;
-  for (size_t i : query_frames) queries.push_back(frames[i].timestamp_ns);
-  const DoubleIntegrals integrals = IntegrateTwice(imu, calibration.camera_from_imu, calibration.accel_bias_m_s2,
-                                                   t_start, queries, [&](int64_t t) { return orientation.At(t); });
-  const double span_s = Seconds(t_end - t_start);
-  auto integrated = [&](size_t q) {
-    const double tau = Seconds(queries[q] - t_start);
-    return Eigen::Vector3d(integrals.force[q] + 0.5 * tau * tau * calibration.gravity_world_m_s2);
-  };
-  Eigen::MatrixXd design(anchor_frames.size(), 3);
-  Eigen::MatrixXd targets(anchor_frames.size(), 3);
-  std::vector<size_t> anchor_queries;
-  for (size_t q = 0, row = 0; q < query_frames.size(); ++q) {
-    const size_t i = query_frames[q];
-    if (i > frame_before && i < frame_after) continue;
-    const double s = Seconds(queries[q] - t_start) / span_s;  // normalized for conditioning
-    design.row(row) << 1, s, s * s;
-    targets.row(row) = (frames[i].world_from_camera.translation - integrated(q)).transpose();
-    anchor_queries.push_back(q);
-    ++row;
-  }
-  const Eigen::MatrixXd coefficients = design.colPivHouseholderQr().solve(targets);
-  gap->anchor_position_rms_m = std::sqrt((design * coefficients - targets).rowwise().squaredNorm().mean());
+  auto is_anchor = [&](size_t i) { return i <= frame_before || i >= frame_after; };
+  const ImuPositions positions = FitImuPositions(frames, imu, calibration, orientation, query_frames, is_anchor);
+  gap->anchor_position_rms_m = positions.anchor_rms_m;
   if (gap->anchor_position_rms_m > options.max_anchor_position_rms_m) {
     gap->reason = absl::StrFormat(
         "the accelerometer's path misses the localized frames around it by %.1f cm RMS (at most %.1f)",
@@ -541,20 +575,119 @@ void FillGap(std::vector<FrameLocalization>& frames, const std::vector<ImuSample
     return;
   }
   for (size_t q = 0; q < query_frames.size(); ++q) {
-    const size_t i = query_frames[q];
-    if (i <= frame_before || i >= frame_after) continue;
-    const double s = Seconds(queries[q] - t_start) / span_s;
-    const Eigen::Vector3d correction = (Eigen::RowVector3d(1, s, s * s) * coefficients).transpose();
-    FrameLocalization& frame = frames[i];
-    frame.status = FrameStatus::kTracked;
-    frame.inertial = true;
-    frame.bridged = false;
-    frame.inliers = 0;
-    frame.matches = 0;
-    frame.flow_world_from_camera.reset();
-    frame.world_from_camera = Rigid3d(orientation.At(frame.timestamp_ns), integrated(q) + correction);
+    if (is_anchor(query_frames[q])) continue;
+    FrameLocalization& frame = frames[query_frames[q]];
+    SetInertialPose(Rigid3d(orientation.At(frame.timestamp_ns), positions.at_query[q]), &frame);
   }
   gap->filled = true;
+}
+
+// ---------------------------------------------------------------- drift between searches
+// A frame a full search found (not one the flow carried there, nor one this fill made).
+bool IsConfirmed(const FrameLocalization& frame) {
+  return frame.status == FrameStatus::kRelocalized && !frame.inertial;
+}
+
+// The confirmed frames within window_s of frame `from` (itself included), ascending, on the
+// side `step` points to (-1 before, +1 after).
+std::vector<size_t> ConfirmedFramesNear(const std::vector<FrameLocalization>& frames, size_t from, int step,
+                                        double window_s) {
+  std::vector<size_t> out;
+  for (size_t i = from; i < frames.size(); i += step) {
+    if (std::abs(Seconds(frames[i].timestamp_ns - frames[from].timestamp_ns)) > window_s) break;
+    if (IsConfirmed(frames[i])) out.push_back(i);
+  }
+  if (step < 0) std::reverse(out.begin(), out.end());
+  return out;
+}
+
+// Replaces the tracked frames between the confirmed frames a and b with the IMU's poses when
+// vision drifted from them, or says why not.
+void ReplaceDrift(std::vector<FrameLocalization>& frames, const std::vector<ImuSample>& imu,
+                  const ImuCalibration& calibration, const InertialFillOptions& options, size_t a, size_t b,
+                  InertialDriftStretch* stretch) {
+  std::vector<size_t> anchors = ConfirmedFramesNear(frames, a, -1, options.drift_anchor_window_s);
+  const std::vector<size_t> after = ConfirmedFramesNear(frames, b, +1, options.drift_anchor_window_s);
+  if (static_cast<int>(std::min(anchors.size(), after.size())) < options.drift_min_anchor_frames) {
+    stretch->reason = "too few searched frames around it";
+    return;
+  }
+  anchors.insert(anchors.end(), after.begin(), after.end());
+  if (!ImuCovers(imu, frames[anchors.front()].timestamp_ns, frames[anchors.back()].timestamp_ns,
+                 options.max_imu_interval_s)) {
+    stretch->reason = "the IMU stream does not cover it";
+    return;
+  }
+  // The orientation through the whole window: the gyroscope between each two searched frames,
+  // corrected onto the later one (the accelerometer needs it around the stretch too).
+  OrientationTrack orientation;
+  for (size_t k = 0; k + 1 < anchors.size(); ++k) {
+    const double mismatch_deg =
+        PropagateOrientation(frames, imu, calibration, anchors[k], anchors[k + 1], &orientation);
+    if (anchors[k] == a) stretch->end_rotation_mismatch_deg = mismatch_deg;
+  }
+  if (stretch->end_rotation_mismatch_deg > options.drift_max_end_mismatch_deg) {
+    stretch->reason = "the gyroscope misses the search at its end";
+    return;
+  }
+  for (size_t i = a + 1; i < b; ++i) {
+    const Eigen::Quaterniond imu_rotation = orientation.At(frames[i].timestamp_ns);
+    stretch->max_vision_deviation_deg = std::max(
+        stretch->max_vision_deviation_deg,
+        kDegPerRad * RotationVector(frames[i].world_from_camera.rotation * imu_rotation.inverse()).norm());
+  }
+  if (stretch->max_vision_deviation_deg <= options.drift_replace_above_deg) {
+    stretch->reason = "vision agrees with the IMU";
+    return;
+  }
+  std::vector<size_t> query_frames;
+  for (size_t i : anchors) {
+    if (i == b) {
+      for (size_t j = a + 1; j < b; ++j) query_frames.push_back(j);
+    }
+    query_frames.push_back(i);
+  }
+  auto is_anchor = [&](size_t i) { return i <= a || i >= b; };
+  const ImuPositions positions = FitImuPositions(frames, imu, calibration, orientation, query_frames, is_anchor);
+  stretch->anchor_position_rms_m = positions.anchor_rms_m;
+  if (positions.anchor_rms_m > options.max_anchor_position_rms_m) {
+    stretch->reason = "the accelerometer's path misses the searched frames around it";
+    return;
+  }
+  for (size_t q = 0; q < query_frames.size(); ++q) {
+    if (is_anchor(query_frames[q])) continue;
+    FrameLocalization& frame = frames[query_frames[q]];
+    SetInertialPose(Rigid3d(orientation.At(frame.timestamp_ns), positions.at_query[q]), &frame);
+  }
+  stretch->replaced = true;
+}
+
+// Every stretch of tracked vision frames between two consecutive confirmed frames, up to
+// drift_max_s long; the others are left to vision.
+std::vector<InertialDriftStretch> ReplaceDriftBetweenSearches(std::vector<FrameLocalization>& frames,
+                                                              const std::vector<ImuSample>& imu,
+                                                              const ImuCalibration& calibration,
+                                                              const InertialFillOptions& options) {
+  std::vector<size_t> confirmed;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    if (IsConfirmed(frames[i])) confirmed.push_back(i);
+  }
+  std::vector<InertialDriftStretch> stretches;
+  for (size_t k = 0; k + 1 < confirmed.size(); ++k) {
+    const size_t a = confirmed[k], b = confirmed[k + 1];
+    if (b - a < 2) continue;
+    const double seconds = Seconds(frames[b].timestamp_ns - frames[a].timestamp_ns);
+    bool all_vision = true;
+    for (size_t i = a + 1; i < b; ++i) all_vision = all_vision && IsVisionPose(frames[i]);
+    if (!all_vision || seconds > options.drift_max_s) continue;
+    InertialDriftStretch stretch;
+    stretch.first_frame = a + 1;
+    stretch.frames = b - a - 1;
+    stretch.seconds = seconds;
+    ReplaceDrift(frames, imu, calibration, options, a, b, &stretch);
+    stretches.push_back(stretch);
+  }
+  return stretches;
 }
 
 std::vector<InertialGap> LostStretches(const std::vector<FrameLocalization>& frames) {
@@ -640,7 +773,7 @@ absl::StatusOr<InertialFillReport> FillLostFramesFromImu(std::vector<FrameLocali
                                                          const InertialFillOptions& options) {
   InertialFillReport report;
   report.gaps = LostStretches(*frames);
-  if (report.gaps.empty()) return report;
+  if (report.gaps.empty() && !options.replace_drift) return report;
   A3D_ASSIGN_OR_RETURN(report.calibration, CalibrateImu(*frames, imu, options));
   for (InertialGap& gap : report.gaps) {
     if (gap.first_frame == 0 || gap.first_frame + gap.frames == frames->size()) {
@@ -653,6 +786,12 @@ absl::StatusOr<InertialFillReport> FillLostFramesFromImu(std::vector<FrameLocali
     if (gap.filled) {
       report.filled_frames += static_cast<int>(gap.frames);
       report.replaced_frames += static_cast<int>(gap.replaced_frames);
+    }
+  }
+  if (options.replace_drift) {
+    report.drift = ReplaceDriftBetweenSearches(*frames, imu, report.calibration, options);
+    for (const InertialDriftStretch& stretch : report.drift) {
+      if (stretch.replaced) report.drift_replaced_frames += static_cast<int>(stretch.frames);
     }
   }
   return report;

@@ -91,6 +91,20 @@ struct InertialFillOptions {
   double replace_start_tolerance_deg = 0.25;
   double max_replace_s = 1.0;
   double max_anchor_position_rms_m = 0.05;
+  // Drift between searches: the tracked frames between two frames a full search found (up to
+  // drift_max_s apart) get the IMU's poses when vision's rotation strays from the gyroscope's
+  // (integrated from the first search, corrected onto the second) by more than
+  // drift_replace_above_deg anywhere between. The positions are the accelerometer's, fitted
+  // to the searched frames within drift_anchor_window_s on each side (at least
+  // drift_min_anchor_frames on each). Flow chained through a turn inherits the pose's error
+  // at every re-anchoring: on the sim's paper P01 it drifted to 2 deg and 6 cm between two
+  // searches 1.7 s apart, where the gyroscope's error over that time is about 0.02 deg.
+  bool replace_drift = true;
+  double drift_max_s = 3.0;
+  double drift_anchor_window_s = 1.0;
+  int drift_min_anchor_frames = 2;
+  double drift_max_end_mismatch_deg = 1.0;  // more: a search is wrong, or the calibration
+  double drift_replace_above_deg = 0.25;
 };
 
 struct ImuCalibration {
@@ -121,16 +135,31 @@ struct InertialGap {
   double anchor_position_rms_m = 0;
 };
 
+// Tracked frames between two searched frames (InertialFillOptions::replace_drift).
+struct InertialDriftStretch {
+  size_t first_frame = 0;  // the first frame after the search
+  size_t frames = 0;       // tracked frames up to the next search
+  double seconds = 0;      // from search to search
+  bool replaced = false;
+  std::string reason;      // why not, when not replaced
+  double max_vision_deviation_deg = 0;  // vision's rotation against the gyroscope's
+  double end_rotation_mismatch_deg = 0;
+  double anchor_position_rms_m = 0;
+};
+
 struct InertialFillReport {
   ImuCalibration calibration;
   std::vector<InertialGap> gaps;  // every lost stretch, filled or not, in time order
   int filled_frames = 0;    // lost frames filled
   int replaced_frames = 0;  // vision frames replaced (InertialGap::replaced_frames)
+  std::vector<InertialDriftStretch> drift;  // every stretch up to drift_max_s, in time order
+  int drift_replaced_frames = 0;
 };
 
 // Fills the lost stretches of `frames` (in time order, as SequenceLocalizer::results() gives
 // them) from the IMU: filled frames become kTracked with `inertial` set, their inliers 0; so
-// do the vision frames a fill replaced (InertialGap::replaced_frames).
+// do the vision frames a fill replaced (InertialGap::replaced_frames) and the drifted ones
+// between searches (replace_drift; after the gaps are filled).
 // The calibration errors of CalibrateImu are returned (frames untouched).
 absl::StatusOr<InertialFillReport> FillLostFramesFromImu(std::vector<FrameLocalization>* frames,
                                                          const std::vector<ImuSample>& imu,

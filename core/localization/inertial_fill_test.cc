@@ -251,6 +251,109 @@ TEST(InertialFillTest, VisionThatDriftedLessThanTheRefusalIsReplacedToo) {
   EXPECT_LT(replaced_error_deg, 0.5 * kept_error_deg) << "mid-gap, from the drifted frame: " << kept_error_deg << " deg";
 }
 
+// Every `interval`-th frame found by a full search (relocalized), the others tracked, except
+// that no search succeeded between frames `quiet_from` and `quiet_to` (exclusive).
+void MarkSearches(size_t interval, size_t quiet_from, size_t quiet_to, Fixture* f) {
+  for (size_t i = 0; i < f->frames.size(); ++i) {
+    if (f->frames[i].status == FrameStatus::kLost) continue;
+    const bool quiet = i > quiet_from && i < quiet_to;
+    f->frames[i].status = (i % interval == 0 && !quiet) ? FrameStatus::kRelocalized : FrameStatus::kTracked;
+  }
+}
+
+// The tracked frames between the searches at a and b drift away and come back (flow re-anchored
+// through a turn): a sine hump, up to peak_deg about y and peak_m along x.
+void DriftBetween(size_t a, size_t b, double peak_deg, double peak_m, Fixture* f) {
+  for (size_t i = a + 1; i < b; ++i) {
+    const double hump = std::sin(M_PI * static_cast<double>(i - a) / static_cast<double>(b - a));
+    Rigid3d& pose = f->frames[i].world_from_camera;
+    pose.rotation = pose.rotation * Eigen::Quaterniond(Eigen::AngleAxisd(hump * peak_deg / kDegPerRad, Eigen::Vector3d::UnitY()));
+    pose.translation += hump * peak_m * Eigen::Vector3d::UnitX();
+  }
+}
+
+const InertialDriftStretch* StretchFrom(const InertialFillReport& report, size_t first_frame) {
+  for (const InertialDriftStretch& stretch : report.drift) {
+    if (stretch.first_frame == first_frame) return &stretch;
+  }
+  return nullptr;
+}
+
+TEST(InertialFillTest, DriftBetweenTwoSearchesIsReplacedByTheImusPoses) {
+  Fixture f = MakeFixture(20, 100, 100);  // nothing lost
+  MarkSearches(10, 200, 240, &f);         // 1.7 s without a search
+  DriftBetween(200, 240, 2.0, 0.06, &f);
+  double vision_max_deg = 0, vision_max_m = 0;
+  for (size_t i = 201; i < 240; ++i) {
+    vision_max_deg = std::max(vision_max_deg, RotationDistanceDeg(f.frames[i].world_from_camera, f.truth[i]));
+    vision_max_m = std::max(vision_max_m, TranslationDistance(f.frames[i].world_from_camera, f.truth[i]));
+  }
+  // Only what drifted: vision's own noise (0.1 deg per axis) stays under 1 deg.
+  InertialFillOptions options;
+  options.drift_replace_above_deg = 1.0;
+  absl::StatusOr<InertialFillReport> report = FillLostFramesFromImu(&f.frames, f.imu, options);
+  ASSERT_TRUE(report.ok()) << report.status();
+  const InertialDriftStretch* stretch = StretchFrom(*report, 201);
+  ASSERT_NE(stretch, nullptr);
+  EXPECT_TRUE(stretch->replaced) << stretch->reason;
+  EXPECT_EQ(stretch->frames, 39u);
+  EXPECT_GT(stretch->max_vision_deviation_deg, 1.5);
+  EXPECT_EQ(report->drift_replaced_frames, 39) << "the stretches vision holds to its noise are kept";
+  double max_deg = 0, max_m = 0;
+  for (size_t i = 201; i < 240; ++i) {
+    EXPECT_TRUE(f.frames[i].inertial) << i;
+    EXPECT_EQ(f.frames[i].status, FrameStatus::kTracked);
+    max_deg = std::max(max_deg, RotationDistanceDeg(f.frames[i].world_from_camera, f.truth[i]));
+    max_m = std::max(max_m, TranslationDistance(f.frames[i].world_from_camera, f.truth[i]));
+  }
+  std::cout << "drift between searches: vision " << vision_max_deg << " deg / " << vision_max_m << " m, the IMU "
+            << max_deg << " deg / " << max_m << " m\n";
+  EXPECT_LT(max_deg, 0.3);
+  EXPECT_LT(max_m, 0.01);
+  EXPECT_FALSE(f.frames[241].inertial) << "the frames after the search stay vision's";
+}
+
+TEST(InertialFillTest, DriftBeforeAWrongSearchOrOverTooLongAStretchStaysVisions) {
+  // The search closing the stretch is 3 deg off (a look-alike): the gyroscope misses it.
+  Fixture f = MakeFixture(20, 100, 100);
+  MarkSearches(10, 200, 240, &f);
+  DriftBetween(200, 240, 2.0, 0.06, &f);
+  f.frames[240].world_from_camera.rotation =
+      f.frames[240].world_from_camera.rotation * Eigen::Quaterniond(Eigen::AngleAxisd(3 / kDegPerRad, Eigen::Vector3d::UnitZ()));
+  absl::StatusOr<InertialFillReport> report = FillLostFramesFromImu(&f.frames, f.imu, InertialFillOptions());
+  ASSERT_TRUE(report.ok()) << report.status();
+  const InertialDriftStretch* stretch = StretchFrom(*report, 201);
+  ASSERT_NE(stretch, nullptr);
+  EXPECT_FALSE(stretch->replaced);
+  EXPECT_THAT(stretch->reason, HasSubstr("misses the search at its end"));
+  EXPECT_GT(stretch->end_rotation_mismatch_deg, 2.5);
+  for (size_t i = 201; i < 240; ++i) EXPECT_FALSE(f.frames[i].inertial) << i;
+
+  // 4.2 s without a search, over drift_max_s (3): left to vision, not even examined.
+  Fixture g = MakeFixture(20, 100, 100);
+  MarkSearches(10, 200, 300, &g);
+  DriftBetween(200, 300, 2.0, 0.06, &g);
+  report = FillLostFramesFromImu(&g.frames, g.imu, InertialFillOptions());
+  ASSERT_TRUE(report.ok()) << report.status();
+  EXPECT_EQ(StretchFrom(*report, 201), nullptr);
+  for (size_t i = 201; i < 300; ++i) EXPECT_FALSE(g.frames[i].inertial) << i;
+
+  // Off: nothing changes.
+  Fixture h = MakeFixture(20, 100, 100);
+  MarkSearches(10, 200, 240, &h);
+  DriftBetween(200, 240, 2.0, 0.06, &h);
+  InertialFillOptions off;
+  off.replace_drift = false;
+  const std::vector<FrameLocalization> before = h.frames;
+  report = FillLostFramesFromImu(&h.frames, h.imu, off);
+  ASSERT_TRUE(report.ok()) << report.status();
+  EXPECT_TRUE(report->drift.empty());
+  for (size_t i = 0; i < h.frames.size(); ++i) {
+    EXPECT_FALSE(h.frames[i].inertial) << i;
+    EXPECT_EQ(h.frames[i].world_from_camera.translation, before[i].world_from_camera.translation) << i;
+  }
+}
+
 TEST(InertialFillTest, AHeadThatNeverTurnedCannotCalibrate) {
   const Fixture f = MakeFixture(10, 4, 5, /*turning=*/false);
   std::vector<FrameLocalization> frames = f.frames;
