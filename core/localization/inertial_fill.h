@@ -20,6 +20,12 @@
 //   - when the gyroscope misses the frame after from the frame before by more than vision's
 //     own noise, the fill starts from an earlier frame (up to max_replace_s) from which it
 //     meets it, and replaces the drifting vision poses between;
+//   - between two frames a full search found (relocalized), the flow's poses drift: each
+//     re-anchoring in a turn inherits the pose's error. The gyroscope from the first search,
+//     corrected onto the second, and the accelerometer fitted to the searched frames around
+//     them give the IMU's poses for the tracked frames between; they replace vision's where
+//     its rotation strays from the gyroscope's by more than drift_replace_above_deg
+//     (replace_drift);
 //   - a gap is left lost when the IMU does not cover it, it is longer than max_gap_s, fewer
 //     than min_anchor_frames frames are localized on either side, or the IMU disagrees with
 //     vision at its ends by more than the thresholds (a bad relocalization or calibration):
