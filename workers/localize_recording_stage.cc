@@ -304,7 +304,10 @@ json FillFromImu(const Recording& recording, const LocalizeRecordingParameters& 
   if (!report->gaps.empty() || parameters.inertial.replace_drift) {
     out["calibration"] = CalibrationJson(report->calibration);
   }
-  if (parameters.inertial.replace_drift) out["drift"] = DriftJson(report->drift, report->drift_replaced_frames);
+  if (parameters.inertial.replace_drift) {
+    out["drift"] = DriftJson(report->drift, report->drift_replaced_frames);
+    out["drift"]["refused_frames"] = report->drift_refused_frames;
+  }
   return out;
 }
 

@@ -690,6 +690,71 @@ std::vector<InertialDriftStretch> ReplaceDriftBetweenSearches(std::vector<FrameL
   return stretches;
 }
 
+// The camera's rotation from t0 to t1 (t0 < t1) by the gyroscope: R(t1) = R(t0) * this.
+Eigen::Quaterniond GyroRotation(const std::vector<ImuSample>& imu, const ImuCalibration& calibration, int64_t t0_ns,
+                                int64_t t1_ns) {
+  Eigen::Quaterniond rotation = Eigen::Quaterniond::Identity();
+  int64_t t_prev = t0_ns;
+  for (size_t j = CoveringSample(imu, t0_ns); j < imu.size() && t_prev < t1_ns; ++j) {
+    const int64_t t = std::min(imu[j].timestamp_ns, t1_ns);
+    if (t <= t_prev) continue;
+    const Eigen::Vector3d omega_camera = calibration.camera_from_imu * (imu[j].gyro_rad_s - calibration.gyro_bias_rad_s);
+    rotation = (rotation * RotationFromVector(omega_camera * Seconds(t - t_prev))).normalized();
+    t_prev = t;
+  }
+  return rotation;
+}
+
+// Tracked frames with a searched frame on one side only (the flow carried them from it into
+// the start or the end of the recording, or a loss that stays lost: the backward fill's
+// frames before the first search): no second search to fit the IMU to, so the gyroscope
+// only referees. From the first frame (going away from the search) whose rotation strays
+// from the gyroscope's by more than drift_refuse_above_deg, they are lost again. Returns the
+// frames refused.
+int RefuseOneSidedDrift(std::vector<FrameLocalization>& frames, const std::vector<ImuSample>& imu,
+                        const ImuCalibration& calibration, const InertialFillOptions& options) {
+  int refused = 0;
+  for (size_t c = 0; c < frames.size(); ++c) {
+    if (!IsConfirmed(frames[c])) continue;
+    for (const int step : {-1, +1}) {
+      // The tracked frames from c outward, up to drift_max_s; one-sided when they end at a
+      // lost frame or the recording's end.
+      std::vector<size_t> run;
+      size_t i = c + step;
+      for (; i < frames.size(); i += step) {
+        if (frames[i].status != FrameStatus::kTracked || frames[i].inertial) break;
+        if (std::abs(Seconds(frames[i].timestamp_ns - frames[c].timestamp_ns)) > options.drift_max_s) break;
+        run.push_back(i);
+      }
+      const bool one_sided = i >= frames.size() || frames[i].status == FrameStatus::kLost;
+      if (run.empty() || !one_sided) continue;
+      const int64_t far_ns = frames[run.back()].timestamp_ns;
+      if (!ImuCovers(imu, std::min(far_ns, frames[c].timestamp_ns), std::max(far_ns, frames[c].timestamp_ns),
+                     options.max_imu_interval_s)) {
+        continue;
+      }
+      for (size_t k = 0; k < run.size(); ++k) {
+        FrameLocalization& frame = frames[run[k]];
+        const Eigen::Quaterniond& searched = frames[c].world_from_camera.rotation;
+        const Eigen::Quaterniond imu_rotation =
+            step < 0 ? searched * GyroRotation(imu, calibration, frame.timestamp_ns, frames[c].timestamp_ns).inverse()
+                     : searched * GyroRotation(imu, calibration, frames[c].timestamp_ns, frame.timestamp_ns);
+        const double deviation_deg =
+            kDegPerRad * RotationVector(frame.world_from_camera.rotation * imu_rotation.inverse()).norm();
+        if (deviation_deg <= options.drift_refuse_above_deg) continue;
+        for (size_t r = k; r < run.size(); ++r) {
+          FrameLocalization lost;
+          lost.timestamp_ns = frames[run[r]].timestamp_ns;
+          frames[run[r]] = lost;
+          ++refused;
+        }
+        break;
+      }
+    }
+  }
+  return refused;
+}
+
 std::vector<InertialGap> LostStretches(const std::vector<FrameLocalization>& frames) {
   std::vector<InertialGap> gaps;
   for (const LostRun& run : LostRuns(frames)) {
@@ -793,6 +858,7 @@ absl::StatusOr<InertialFillReport> FillLostFramesFromImu(std::vector<FrameLocali
     for (const InertialDriftStretch& stretch : report.drift) {
       if (stretch.replaced) report.drift_replaced_frames += static_cast<int>(stretch.frames);
     }
+    report.drift_refused_frames = RefuseOneSidedDrift(*frames, imu, report.calibration, options);
   }
   return report;
 }

@@ -25,7 +25,8 @@
 //     corrected onto the second, and the accelerometer fitted to the searched frames around
 //     them give the IMU's poses for the tracked frames between; they replace vision's where
 //     its rotation strays from the gyroscope's by more than drift_replace_above_deg
-//     (replace_drift);
+//     (replace_drift); tracked frames with a search on one side only are lost again where
+//     they stray from the gyroscope by more than drift_refuse_above_deg;
 //   - a gap is left lost when the IMU does not cover it, it is longer than max_gap_s, fewer
 //     than min_anchor_frames frames are localized on either side, or the IMU disagrees with
 //     vision at its ends by more than the thresholds (a bad relocalization or calibration):
@@ -111,6 +112,12 @@ struct InertialFillOptions {
   int drift_min_anchor_frames = 2;
   double drift_max_end_mismatch_deg = 1.0;  // more: a search is wrong, or the calibration
   double drift_replace_above_deg = 0.25;
+  // Tracked frames with a searched frame on one side only (the backward fill's frames before
+  // a recording's first search, flow running into a loss that stays lost) have no second
+  // search to fit the IMU to: from the first that strays from the gyroscope (integrated from
+  // the search) by more than this, they are lost again. On the sim's paper P01 the flow
+  // filled back from the first search into the smeared start turn, 4.9-7.8 deg off.
+  double drift_refuse_above_deg = 2.0;
 };
 
 struct ImuCalibration {
@@ -160,6 +167,7 @@ struct InertialFillReport {
   int replaced_frames = 0;  // vision frames replaced (InertialGap::replaced_frames)
   std::vector<InertialDriftStretch> drift;  // every stretch up to drift_max_s, in time order
   int drift_replaced_frames = 0;
+  int drift_refused_frames = 0;  // one-sided tracked frames lost again (drift_refuse_above_deg)
 };
 
 // Fills the lost stretches of `frames` (in time order, as SequenceLocalizer::results() gives

@@ -354,6 +354,32 @@ TEST(InertialFillTest, DriftBeforeAWrongSearchOrOverTooLongAStretchStaysVisions)
   }
 }
 
+TEST(InertialFillTest, FlowCarriedFromTheFirstSearchIntoTheStartIsRefusedWhereTheGyroscopeDisagrees) {
+  // The first 2 s lost (a smeared start), then 12 frames the backward fill tracked from the
+  // first search (frame 60) into them, drifting away from it up to 6 deg at frame 48.
+  Fixture f = MakeFixture(20, 0, 2);
+  MarkSearches(10, 47, 60, &f);
+  ASSERT_EQ(f.frames[48].status, FrameStatus::kTracked);
+  ASSERT_EQ(f.frames[60].status, FrameStatus::kRelocalized);
+  for (size_t i = 48; i < 60; ++i) {
+    const double drift_deg = 6.0 * static_cast<double>(60 - i) / 12.0;  // 0.5 at 59 ... 6 at 48
+    f.frames[i].world_from_camera.rotation =
+        f.frames[i].world_from_camera.rotation * Eigen::Quaterniond(Eigen::AngleAxisd(drift_deg / kDegPerRad, Eigen::Vector3d::UnitY()));
+  }
+  absl::StatusOr<InertialFillReport> report = FillLostFramesFromImu(&f.frames, f.imu, InertialFillOptions());
+  ASSERT_TRUE(report.ok()) << report.status();
+  // Frames 48-55 drifted 2.5-6 deg: over the 2 deg refusal (vision's noise of up to 0.3 deg
+  // aside). 56-59 drifted 0.5-2 deg and are kept, as vision's.
+  EXPECT_GE(report->drift_refused_frames, 8);
+  EXPECT_LE(report->drift_refused_frames, 9);
+  for (size_t i = 48; i < 56; ++i) EXPECT_EQ(f.frames[i].status, FrameStatus::kLost) << i;
+  for (size_t i = 57; i < 60; ++i) {
+    EXPECT_EQ(f.frames[i].status, FrameStatus::kTracked) << i;
+    EXPECT_FALSE(f.frames[i].inertial) << i;
+  }
+  EXPECT_EQ(f.frames[0].status, FrameStatus::kLost) << "the start stays lost: nothing is made up there";
+}
+
 TEST(InertialFillTest, AHeadThatNeverTurnedCannotCalibrate) {
   const Fixture f = MakeFixture(10, 4, 5, /*turning=*/false);
   std::vector<FrameLocalization> frames = f.frames;
