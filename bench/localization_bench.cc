@@ -59,6 +59,8 @@ int main(int argc, char** argv) {
   app.add_option("--min-inlier-share", options.min_inlier_share, "Share of its matches a full search needs as inliers");
   app.add_option("--tracking-min-inliers", options.tracking_min_inliers, "Inliers below which tracking searches afresh");
   app.add_option("--max-frames-per-anchor", options.max_frames_per_anchor, "A full search at least every N frames");
+  app.add_option("--unverified-search-interval", options.unverified_search_interval_frames,
+                 "While the flow runs on projected or chained landmarks, a full search every N frames");
   app.add_option("--max-jump-m", options.max_jump_m, "Jump gate: metres a full search may move the camera at once");
   app.add_option("--max-features", options.sift.max_features, "SIFT keypoints per searched frame");
   app.add_option("--match-ratio", options.match_ratio, "Descriptor ratio test");

@@ -45,6 +45,9 @@ absl::Status ReadLocalizerParameters(const json& p, localization::LocalizerOptio
                        IntParameterIn(p, "tracking_min_inliers", o->tracking_min_inliers, 6, 10000));
   A3D_ASSIGN_OR_RETURN(o->max_frames_per_anchor,
                        IntParameterIn(p, "max_frames_per_anchor", o->max_frames_per_anchor, 1, 10000));
+  A3D_ASSIGN_OR_RETURN(o->unverified_search_interval_frames,
+                       IntParameterIn(p, "unverified_search_interval_frames", o->unverified_search_interval_frames, 1,
+                                      10000));
   A3D_ASSIGN_OR_RETURN(o->ransac_threshold_px,
                        DoubleParameterIn(p, "ransac_threshold_px", o->ransac_threshold_px, 0.1, 100));
   A3D_ASSIGN_OR_RETURN(o->ransac_iterations, IntParameterIn(p, "ransac_iterations", o->ransac_iterations, 10, 100000));
@@ -329,7 +332,7 @@ absl::StatusOr<Recording> ReadRecordingToLocalize(const StageContext& context, c
 absl::StatusOr<LocalizeRecordingParameters> LocalizeRecordingParametersFrom(const json& p) {
   A3D_RETURN_IF_ERROR(CheckParameterKeys(
       p, {"model", "format", "tracking", "retrieval_candidates", "min_inliers", "tracking_min_inliers",
-          "max_frames_per_anchor", "ransac_threshold_px", "ransac_iterations", "match_ratio", "max_features",
+          "max_frames_per_anchor", "unverified_search_interval_frames", "ransac_threshold_px", "ransac_iterations", "match_ratio", "max_features",
           "max_jump_m", "max_speed_m_s", "search_width_px", "fill_backwards", "correct_drift", "max_fill_frames",
           "max_frames", "scan_id", "bridge_uncharted", "bridge_max_s", "guided_search", "guided_search_first", "search_backoff", "guided_radius_px", "guided_keyframes",
           "imu", "imu_max_gap_s", "imu_replace_drift",
