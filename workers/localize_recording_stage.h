@@ -19,8 +19,8 @@
 //
 // Parameters (all optional): model, format (auto), tracking (true; false = a full search on
 // every frame), retrieval_candidates (5), min_inliers (25), tracking_min_inliers (30),
-// max_frames_per_anchor (10), ransac_threshold_px (4), ransac_iterations (300), match_ratio
-// (0.8), max_features (1500), max_jump_m (0.5), max_speed_m_s (1.5), search_width_px (640),
+// max_frames_per_anchor (10), unverified_search_interval_frames (3), ransac_threshold_px
+// (4), ransac_iterations (300), match_ratio (0.8), max_features (1500), max_jump_m (0.5), max_speed_m_s (1.5), search_width_px (640),
 // fill_backwards (true), correct_drift (true), max_fill_frames (48), max_frames (0: all),
 // imu (true: fill lost stretches from the recording's "imu" stream when it has one,
 // core/localization/inertial_fill.h), imu_max_gap_s (10), imu_replace_drift (true: the
