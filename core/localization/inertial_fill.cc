@@ -485,6 +485,17 @@ void SetInertialPose(const Rigid3d& world_from_camera, FrameLocalization* frame)
   frame->world_from_camera = world_from_camera;
 }
 
+// The IMU's poses for the query frames that are not anchors.
+template <typename IsAnchorFn>
+void SetInertialPoses(const OrientationTrack& orientation, const std::vector<size_t>& query_frames,
+                      const ImuPositions& positions, const IsAnchorFn& is_anchor, std::vector<FrameLocalization>& frames) {
+  for (size_t q = 0; q < query_frames.size(); ++q) {
+    if (is_anchor(query_frames[q])) continue;
+    FrameLocalization& frame = frames[query_frames[q]];
+    SetInertialPose(Rigid3d(orientation.At(frame.timestamp_ns), positions.at_query[q]), &frame);
+  }
+}
+
 // Fills frames (frame_before, frame_after) exclusive, or says why not.
 void FillGap(std::vector<FrameLocalization>& frames, const std::vector<ImuSample>& imu,
              const ImuCalibration& calibration, const InertialFillOptions& options, InertialGap* gap) {
@@ -574,11 +585,7 @@ void FillGap(std::vector<FrameLocalization>& frames, const std::vector<ImuSample
         100 * gap->anchor_position_rms_m, 100 * options.max_anchor_position_rms_m);
     return;
   }
-  for (size_t q = 0; q < query_frames.size(); ++q) {
-    if (is_anchor(query_frames[q])) continue;
-    FrameLocalization& frame = frames[query_frames[q]];
-    SetInertialPose(Rigid3d(orientation.At(frame.timestamp_ns), positions.at_query[q]), &frame);
-  }
+  SetInertialPoses(orientation, query_frames, positions, is_anchor, frames);
   gap->filled = true;
 }
 
@@ -654,11 +661,7 @@ void ReplaceDrift(std::vector<FrameLocalization>& frames, const std::vector<ImuS
     stretch->reason = "the accelerometer's path misses the searched frames around it";
     return;
   }
-  for (size_t q = 0; q < query_frames.size(); ++q) {
-    if (is_anchor(query_frames[q])) continue;
-    FrameLocalization& frame = frames[query_frames[q]];
-    SetInertialPose(Rigid3d(orientation.At(frame.timestamp_ns), positions.at_query[q]), &frame);
-  }
+  SetInertialPoses(orientation, query_frames, positions, is_anchor, frames);
   stretch->replaced = true;
 }
 
