@@ -8,6 +8,7 @@
 #include "absl/strings/str_format.h"
 #include "core/mesh/ply_io.h"
 #include "core/roi/roi_definitions.h"
+#include "core/roi/placement_appearance.h"
 #include "core/roi/roi_placement.h"
 #include "core/scan/scan_reader.h"
 #include "core/util/file_io.h"
@@ -116,6 +117,14 @@ struct Tables {
   }
 };
 
+// What the appearance check did (report.json "propagation" "appearance").
+struct AppearanceCheck {
+  int64_t candidates = 0;      // placements detected in too few frames
+  int64_t views_compared = 0;  // candidate outlines in other frames where both sides had texture
+  int64_t confirmed = 0;       // joined the placements
+  int64_t at_a_taken_place = 0;  // confirmed, but another placement is already there
+};
+
 // What the propagation did (report.json "propagation").
 struct Propagation {
   bool ran = false;
@@ -126,6 +135,7 @@ struct Propagation {
   int64_t frames_with_pose = 0;
   int64_t outlines = 0;     // polygons added
   int64_t duplicates = 0;   // outlines left out: a detection of the ROI covers them
+  AppearanceCheck appearance;
   double seconds = 0;
 };
 
@@ -168,10 +178,111 @@ absl::StatusOr<PropagationInputs> ReadPropagationInputs(const StageContext& cont
   return in;
 }
 
+// Shoelace area of a simple polygon, pixels^2.
+double PolygonAreaPx(const std::vector<Eigen::Vector2d>& polygon) {
+  double twice = 0;
+  for (size_t k = 0; k < polygon.size(); ++k) {
+    const Eigen::Vector2d& a = polygon[k];
+    const Eigen::Vector2d& b = polygon[(k + 1) % polygon.size()];
+    twice += a.x() * b.y() - a.y() * b.x();
+  }
+  return 0.5 * std::abs(twice);
+}
+
+// The best correlation of a look-alike of reference `own` (same size, another ROI) where
+// the placement puts `own`; -1 without one.
+double BestLookalikeCorrelation(const std::vector<roi::RoiReference>& references,
+                                const std::vector<features::GrayImage>& greys, size_t own,
+                                const features::GrayImage& frame, const Eigen::Matrix3d& frame_from_reference,
+                                const std::vector<Eigen::Vector2d>& outline) {
+  double best = -1;
+  for (size_t r = 0; r < references.size(); ++r) {
+    if (r == own || references[r].roi_id == references[own].roi_id || greys[r].width != greys[own].width ||
+        greys[r].height != greys[own].height) {
+      continue;
+    }
+    const std::optional<double> ncc = roi::ReferenceCorrelation(frame, greys[r], frame_from_reference, outline);
+    if (ncc) best = std::max(best, *ncc);
+  }
+  return best;
+}
+
+// Placements detected in too few frames (RoiPlacementFinder::FewFramePlacements) that another
+// frame shows as its reference does (DetectRoisParameters::confirm_by_appearance) are added
+// to `placements`, unless a placement is already at their place.
+absl::StatusOr<AppearanceCheck> ConfirmByAppearance(const StageContext& context, const DetectRoisParameters& parameters,
+                                                    const fs::path& scan_root, const FrameSource& source,
+                                                    const std::vector<TimedPose>& trajectory,
+                                                    const roi::RoiPlacementFinder& finder,
+                                                    const std::vector<roi::RoiReference>& references,
+                                                    std::vector<roi::RoiPlacement>* placements) {
+  AppearanceCheck out;
+  const std::vector<roi::RoiPlacement>& candidates = finder.FewFramePlacements();
+  out.candidates = static_cast<int64_t>(candidates.size());
+  if (candidates.empty()) return out;
+  std::vector<features::GrayImage> greys;
+  std::map<std::pair<int, int>, size_t> reference_of;
+  for (size_t r = 0; r < references.size(); ++r) {
+    greys.push_back(roi::GreyOf(references[r].image));
+    reference_of[{references[r].roi_id, references[r].part}] = r;
+  }
+  std::vector<int> confirming_views(candidates.size(), 0);
+  for (size_t i = 0; i < source.frames.size(); ++i) {
+    if (i % 50 == 0) A3D_RETURN_IF_ERROR(context.progress.CheckCancelled("detect-rois"));
+    const std::optional<Rigid3d> pose = WorldFromFrame(source, trajectory, i, parameters.max_pose_gap_ns);
+    if (!pose) continue;
+    std::vector<roi::PlacementOutline> outlines;
+    for (roi::PlacementOutline& outline : finder.Outlines(source.camera, *pose, candidates)) {
+      const std::vector<int64_t>& detected_in = candidates[outline.placement].frame_indices;
+      if (std::find(detected_in.begin(), detected_in.end(), static_cast<int64_t>(i)) != detected_in.end()) continue;
+      if (PolygonAreaPx(outline.polygon_px) < parameters.appearance_min_area_px) continue;
+      outlines.push_back(std::move(outline));
+    }
+    if (outlines.empty()) continue;
+    A3D_ASSIGN_OR_RETURN(const features::GrayImage frame, features::ReadGrayImage(scan_root / source.frames[i].path));
+    for (const roi::PlacementOutline& outline : outlines) {
+      const roi::RoiPlacement& candidate = candidates[outline.placement];
+      const auto own = reference_of.find({candidate.roi_id, candidate.part});
+      if (own == reference_of.end()) continue;
+      const std::optional<Eigen::Matrix3d> frame_from_reference = roi::FrameFromReference(
+          source.camera, *pose, candidate.corners_world, greys[own->second].width, greys[own->second].height);
+      if (!frame_from_reference) continue;
+      const std::optional<double> ncc =
+          roi::ReferenceCorrelation(frame, greys[own->second], *frame_from_reference, outline.polygon_px);
+      if (!ncc) continue;
+      ++out.views_compared;
+      const double lookalike =
+          BestLookalikeCorrelation(references, greys, own->second, frame, *frame_from_reference, outline.polygon_px);
+      if (*ncc >= parameters.appearance_min_ncc && *ncc - lookalike >= parameters.appearance_margin) {
+        ++confirming_views[outline.placement];
+      }
+    }
+  }
+  // Most confirming views first, so of two look-alikes confirmed at one place the better
+  // supported is the one kept.
+  std::vector<size_t> order;
+  for (size_t k = 0; k < candidates.size(); ++k) {
+    if (confirming_views[k] > 0) order.push_back(k);
+  }
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return confirming_views[a] > confirming_views[b]; });
+  for (size_t k : order) {
+    const bool taken = std::any_of(placements->begin(), placements->end(),
+                                   [&](const roi::RoiPlacement& p) { return roi::AtOnePlace(p, candidates[k]); });
+    if (taken) {
+      ++out.at_a_taken_place;
+      continue;
+    }
+    placements->push_back(candidates[k]);
+    ++out.confirmed;
+  }
+  return out;
+}
+
 // Lifts the kept detections onto the mesh, makes the placements and adds their outlines to
 // every frame with a pose (docs/rois.md, "Propagation").
 absl::StatusOr<Propagation> Propagate(const StageContext& context, const DetectRoisParameters& parameters,
-                                      const PropagationInputs& in, const FrameSource& source, Tables* tables) {
+                                      const PropagationInputs& in, const fs::path& scan_root, const FrameSource& source,
+                                      const std::vector<roi::RoiReference>& references, Tables* tables) {
   Propagation out;
   const auto start = StageClock::now();
   if (!in.mesh) {
@@ -202,6 +313,11 @@ absl::StatusOr<Propagation> Propagate(const StageContext& context, const DetectR
   out.placements = finder->Placements();
   for (const int64_t id : finder->ContradictedDetections()) numbered[id]->contradicted = true;
   tables->DropContradicted();
+  if (parameters.confirm_by_appearance) {
+    context.progress.Report(0.95, "checking the placements detected in one frame in the others");
+    A3D_ASSIGN_OR_RETURN(out.appearance, ConfirmByAppearance(context, parameters, scan_root, source, trajectory, *finder,
+                                                             references, &out.placements));
+  }
 
   std::map<int64_t, std::vector<const KeptDetection*>> detections_by_frame;
   for (const KeptDetection& d : tables->kept) {
@@ -266,6 +382,11 @@ json PropagationJson(const Propagation& p) {
           {"frames_with_pose", p.frames_with_pose},
           {"outlines_added", p.outlines},
           {"outlines_covered_by_a_detection", p.duplicates},
+          {"appearance",
+           {{"candidates", p.appearance.candidates},
+            {"views_compared", p.appearance.views_compared},
+            {"confirmed", p.appearance.confirmed},
+            {"at_a_taken_place", p.appearance.at_a_taken_place}}},
           {"seconds", p.seconds}};
 }
 
@@ -294,7 +415,8 @@ absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const json& p) {
           "min_area_px", "lookalike_iou", "temporal_window_s", "temporal_support_window_s", "temporal_max_corner_error", "require_temporal_support",
           "frame_max_features", "mesh", "trajectory", "propagate", "max_pose_gap_ms", "min_placement_frames",
           "plane_inlier_m", "merge_fraction", "conflict_support_ratio", "occlusion_tolerance_m", "min_outline_area_px",
-          "min_visible_share", "duplicate_iou", "min_inliers_placed", "scan_id"}));
+          "min_visible_share", "duplicate_iou", "min_inliers_placed", "confirm_by_appearance", "appearance_min_ncc",
+          "appearance_margin", "appearance_min_area_px", "scan_id"}));
   DetectRoisParameters out;
   roi::RoiDetectorOptions& o = out.detector;
   A3D_ASSIGN_OR_RETURN(out.definitions, StringParameter(p, "definitions", ""));
@@ -334,6 +456,11 @@ absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const json& p) {
   A3D_ASSIGN_OR_RETURN(out.duplicate_iou, DoubleParameterIn(p, "duplicate_iou", out.duplicate_iou, 0, 1));
   A3D_ASSIGN_OR_RETURN(out.min_inliers_placed,
                        IntParameterIn(p, "min_inliers_placed", out.min_inliers_placed, 4, 10000));
+  A3D_ASSIGN_OR_RETURN(out.confirm_by_appearance, BoolParameter(p, "confirm_by_appearance", out.confirm_by_appearance));
+  A3D_ASSIGN_OR_RETURN(out.appearance_min_ncc, DoubleParameterIn(p, "appearance_min_ncc", out.appearance_min_ncc, -1, 1));
+  A3D_ASSIGN_OR_RETURN(out.appearance_margin, DoubleParameterIn(p, "appearance_margin", out.appearance_margin, 0, 2));
+  A3D_ASSIGN_OR_RETURN(out.appearance_min_area_px,
+                       DoubleParameterIn(p, "appearance_min_area_px", out.appearance_min_area_px, 0, 1e9));
   return out;
 }
 
@@ -409,7 +536,8 @@ absl::StatusOr<StageResult> RunDetectRois(const StageContext& context) {
   const double detect_s = SecondsSince(detect_start);
 
   context.progress.Report(0.95, "propagating the detections to every frame");
-  A3D_ASSIGN_OR_RETURN(const Propagation propagation, Propagate(context, parameters, propagation_inputs, video, &tables));
+  A3D_ASSIGN_OR_RETURN(const Propagation propagation, Propagate(context, parameters, propagation_inputs, scan.root,
+                                                                 video, detector->references(), &tables));
 
   context.progress.Report(0.98, "writing the detections");
   A3D_RETURN_IF_ERROR(WriteFileAtomically(context.output_dir / "detections.csv", DetectionsCsv(tables)));

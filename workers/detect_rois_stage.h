@@ -52,6 +52,15 @@ struct DetectRoisParameters {
   // detector.min_inliers) are searched for and lifted, but reported only through the
   // placements they help make (rejected.csv reason "weak" for the detection itself).
   int min_inliers_placed = 6;
+  // Placements detected in fewer than placement.min_frames frames join the placements when
+  // another frame shows them (core/roi/placement_appearance.h): the reference warped there
+  // by the placement's quad correlates with the frame over the visible outline (at least
+  // appearance_min_area_px) at appearance_min_ncc or more, and by appearance_margin more
+  // than every look-alike reference (one of the same size) warped the same way.
+  bool confirm_by_appearance = true;
+  double appearance_min_ncc = 0.6;
+  double appearance_margin = 0.1;
+  double appearance_min_area_px = 2000;
 };
 
 absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const nlohmann::json& parameters);

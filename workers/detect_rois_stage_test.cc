@@ -208,6 +208,62 @@ TEST_F(DetectRoisPropagationTest, WeakDetectionsAreReportedOnlyThroughTheirPlace
   EXPECT_FALSE(alone->summary["rejected"].contains("weak")) << alone->summary.dump(2);
 }
 
+// Only frame 0 is searched: its one detection makes no placement (min_placement_frames 2),
+// but the other frames show the reference where that placement puts it, so the appearance
+// check confirms it and it is carried to them. Where they show another package, it is not.
+TEST_F(DetectRoisPropagationTest, APlacementDetectedOnceIsConfirmedByHowTheOtherFramesLook) {
+  const nlohmann::json parameters = {{"definitions", (dir_ / "roi_definitions.json").string()},
+                                     {"mesh", (dir_ / "wall.ply").string()},
+                                     {"trajectory", (dir_ / "trajectory.txt").string()},
+                                     {"frame_stride", kFrames}};
+  absl::StatusOr<StageResult> result = RunDetectRois(Context(parameters));
+  ASSERT_TRUE(result.ok()) << result.status();
+  const nlohmann::json& appearance = result->summary["propagation"]["appearance"];
+  EXPECT_EQ(result->summary["detections"], 1) << result->summary.dump(2);
+  EXPECT_EQ(appearance["candidates"], 1) << appearance.dump();
+  EXPECT_EQ(appearance["views_compared"], kFrames - 1) << appearance.dump();
+  EXPECT_EQ(appearance["confirmed"], 1) << appearance.dump();
+  EXPECT_EQ(result->summary["propagation"]["placements"], 1);
+  absl::StatusOr<std::vector<RoiPolygon>> rows = ReadRoiPolygonsCsv(dir_ / "out" / "detections.csv");
+  ASSERT_TRUE(rows.ok()) << rows.status();
+  ASSERT_EQ(rows->size(), static_cast<size_t>(kFrames)) << "the detection and 5 outlines";
+  for (const RoiPolygon& row : *rows) {
+    EXPECT_GT(roi::ConvexPolygonIou(row.polygon_px, TrueOutline(poses_[row.frame_index])), 0.97)
+        << "frame " << row.frame_index;
+  }
+
+  // Off: the one detection, nothing carried.
+  fs::remove_all(dir_ / "out");
+  fs::create_directories(dir_ / "out");
+  nlohmann::json off = parameters;
+  off["confirm_by_appearance"] = false;
+  result = RunDetectRois(Context(off));
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ(result->summary["propagation"]["placements"], 0);
+  EXPECT_EQ(result->summary["propagated"], 0);
+
+  // The other frames show another package there (random blocks of another seed).
+  std::mt19937 random(99);
+  std::uniform_int_distribution<int> level(0, 255);
+  cv::Mat other(225, 300, CV_8UC3);
+  for (int y = 0; y < other.rows; y += 15) {
+    for (int x = 0; x < other.cols; x += 15) {
+      other(cv::Rect(x, y, 15, 15)).setTo(cv::Scalar(level(random), level(random), level(random)));
+    }
+  }
+  cv::GaussianBlur(other, other, cv::Size(3, 3), 0);
+  for (int i = 1; i < kFrames; ++i) {
+    ASSERT_TRUE(cv::imwrite((dir_ / "scan" / "rgb" / absl::StrCat(i, ".png")).string(), Render(other, poses_[i])));
+  }
+  fs::remove_all(dir_ / "out");
+  fs::create_directories(dir_ / "out");
+  result = RunDetectRois(Context(parameters));
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ(result->summary["propagation"]["appearance"]["views_compared"], kFrames - 1);
+  EXPECT_EQ(result->summary["propagation"]["appearance"]["confirmed"], 0);
+  EXPECT_EQ(result->summary["propagated"], 0);
+}
+
 TEST_F(DetectRoisPropagationTest, AMeshThatCannotBeReadFailsTheJobBeforeAnyFrameIsSearched) {
   testing::WriteTextFile(dir_ / "broken.ply", "ply\nformat nonsense\n");
   StageContext context = Context({{"definitions", (dir_ / "roi_definitions.json").string()},

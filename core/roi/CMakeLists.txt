@@ -26,12 +26,13 @@ a3d_test(NAME roi_projection_test
   DEPS a3d_roi_projection)
 
 # ROI placements (issue 8, docs/rois.md "Propagation"): detections lifted onto the mesh as 3D
-# quads, merged across frames, and their visible outlines in every frame with a pose.
+# quads, merged across frames, and their visible outlines in every frame with a pose; the
+# appearance check that confirms a placement detected in one frame in the others.
 a3d_module(NAME roi_placement
-  SOURCES roi_placement.cc
-  PUBLIC_DEPS a3d_raycast a3d_mesh a3d_camera a3d_geometry a3d_util Eigen3::Eigen
+  SOURCES roi_placement.cc placement_appearance.cc
+  PUBLIC_DEPS a3d_raycast a3d_mesh a3d_camera a3d_features a3d_geometry a3d_util Eigen3::Eigen
   PRIVATE_DEPS opencv_core opencv_imgproc)
 
 a3d_test(NAME roi_placement_test
-  SOURCES roi_placement_test.cc
+  SOURCES roi_placement_test.cc placement_appearance_test.cc
   DEPS a3d_roi_placement opencv_core opencv_imgproc)

@@ -176,6 +176,7 @@ RoiPlacement PlacementOf(const Cluster& cluster) {
     }
   }
   placement.frames = static_cast<int>(frames.size());
+  placement.frame_indices.assign(frames.begin(), frames.end());
   placement.detections = static_cast<int>(cluster.members.size());
   placement.score = score_sum / static_cast<double>(cluster.members.size());
   return placement;
@@ -260,6 +261,7 @@ struct RoiPlacementFinder::Impl {
   std::vector<LiftedQuad> lifted;
   PlacementStats stats;
   std::vector<int64_t> contradicted;  // detections of placements that lost a look-alike conflict
+  std::vector<RoiPlacement> few_frames;  // clusters dropped for too few frames
 
   std::optional<std::array<Eigen::Vector3d, 4>> Lift(const Camera& camera, const Rigid3d& world_from_camera,
                                                      const DetectedQuad& detection);
@@ -486,6 +488,7 @@ std::vector<RoiPlacement> RoiPlacementFinder::Placements() {
   PlacementStats& stats = impl_->stats;
   stats.clusters = stats.placements = stats.dropped_few_frames = stats.dropped_conflict = 0;
   impl_->contradicted.clear();
+  impl_->few_frames.clear();
   const std::vector<Cluster> clusters = impl_->ClusterLifted();
   stats.clusters = static_cast<int64_t>(clusters.size());
   std::vector<std::pair<RoiPlacement, std::vector<int64_t>>> found;
@@ -493,6 +496,7 @@ std::vector<RoiPlacement> RoiPlacementFinder::Placements() {
     RoiPlacement placement = PlacementOf(cluster);
     if (placement.frames < impl_->options.min_frames) {
       ++stats.dropped_few_frames;
+      impl_->few_frames.push_back(std::move(placement));
       continue;
     }
     found.emplace_back(std::move(placement), DetectionsOf(cluster));
@@ -514,6 +518,10 @@ std::vector<RoiPlacement> RoiPlacementFinder::Placements() {
 }
 
 const std::vector<int64_t>& RoiPlacementFinder::ContradictedDetections() const { return impl_->contradicted; }
+
+const std::vector<RoiPlacement>& RoiPlacementFinder::FewFramePlacements() const { return impl_->few_frames; }
+
+bool AtOnePlace(const RoiPlacement& a, const RoiPlacement& b) { return SamePlace(a, b); }
 
 std::vector<PlacementOutline> RoiPlacementFinder::Outlines(const Camera& camera, const Rigid3d& world_from_camera,
                                                            const std::vector<RoiPlacement>& placements) const {

@@ -102,6 +102,7 @@ struct RoiPlacement {
   int part = 0;
   std::array<Eigen::Vector3d, 4> corners_world;  // the reference's corners, same order
   int frames = 0;                                // distinct frames with an agreeing detection
+  std::vector<int64_t> frame_indices;            // those frames, ascending
   int detections = 0;
   double score = 0;  // mean score of those detections
 };
@@ -150,6 +151,11 @@ class RoiPlacementFinder {
   // together say otherwise: detect-rois drops them (reason "lookalike_3d").
   const std::vector<int64_t>& ContradictedDetections() const;
 
+  // After Placements(): the clusters with detections in fewer than min_frames frames, by ROI
+  // id and part, neither checked against each other nor against the placements. detect-rois
+  // confirms some by their appearance in the other frames (placement_appearance.h).
+  const std::vector<RoiPlacement>& FewFramePlacements() const;
+
   // The outlines of `placements` visible in the view (occluded by the mesh, cut by the
   // image border), in the order of `placements`.
   std::vector<PlacementOutline> Outlines(const Camera& camera, const Rigid3d& world_from_camera,
@@ -162,6 +168,10 @@ class RoiPlacementFinder {
   explicit RoiPlacementFinder(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
+
+// True when the two placements are at one place (centres within a share of the smaller
+// diagonal, planes nearly parallel): the test Placements() resolves look-alike conflicts by.
+bool AtOnePlace(const RoiPlacement& a, const RoiPlacement& b);
 
 // The homography taking the unit square's corners (0,0), (1,0), (1,1), (0,1) to `corners`
 // (nullopt when three of them are collinear).
