@@ -60,7 +60,7 @@ struct DetectRoisParameters {
   bool confirm_by_appearance = true;
   double appearance_min_ncc = 0.6;
   double appearance_margin = 0.1;
-  double appearance_min_area_px = 2000;
+  double appearance_min_area_px = 800;
 };
 
 absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const nlohmann::json& parameters);
