@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "core/eval/polygon_iou.h"
 #include "core/mesh/ply_io.h"
 #include "core/roi/roi_definitions.h"
 #include "core/roi/placement_appearance.h"
@@ -123,6 +124,7 @@ struct AppearanceCheck {
   int64_t views_compared = 0;  // candidate outlines in other frames where both sides had texture
   int64_t confirmed = 0;       // joined the placements
   int64_t at_a_taken_place = 0;  // confirmed, but another placement is already there
+  size_t first_confirmed = 0;     // index of the first confirmed one in the placements
 };
 
 // What the propagation did (report.json "propagation").
@@ -178,17 +180,6 @@ absl::StatusOr<PropagationInputs> ReadPropagationInputs(const StageContext& cont
   return in;
 }
 
-// Shoelace area of a simple polygon, pixels^2.
-double PolygonAreaPx(const std::vector<Eigen::Vector2d>& polygon) {
-  double twice = 0;
-  for (size_t k = 0; k < polygon.size(); ++k) {
-    const Eigen::Vector2d& a = polygon[k];
-    const Eigen::Vector2d& b = polygon[(k + 1) % polygon.size()];
-    twice += a.x() * b.y() - a.y() * b.x();
-  }
-  return 0.5 * std::abs(twice);
-}
-
 // The best correlation of a look-alike of reference `own` (same size, another ROI) where
 // the placement puts `own`; -1 without one.
 double BestLookalikeCorrelation(const std::vector<roi::RoiReference>& references,
@@ -207,19 +198,16 @@ double BestLookalikeCorrelation(const std::vector<roi::RoiReference>& references
   return best;
 }
 
-// Placements detected in too few frames (RoiPlacementFinder::FewFramePlacements) that another
-// frame shows as its reference does (DetectRoisParameters::confirm_by_appearance) are added
-// to `placements`, unless a placement is already at their place.
-absl::StatusOr<AppearanceCheck> ConfirmByAppearance(const StageContext& context, const DetectRoisParameters& parameters,
-                                                    const fs::path& scan_root, const FrameSource& source,
-                                                    const std::vector<TimedPose>& trajectory,
-                                                    const roi::RoiPlacementFinder& finder,
-                                                    const std::vector<roi::RoiReference>& references,
-                                                    std::vector<roi::RoiPlacement>* placements) {
-  AppearanceCheck out;
-  const std::vector<roi::RoiPlacement>& candidates = finder.FewFramePlacements();
-  out.candidates = static_cast<int64_t>(candidates.size());
-  if (candidates.empty()) return out;
+// How many views of each candidate (another frame's visible outline of at least
+// appearance_min_area_px) show its reference there, clearly better than any look-alike's;
+// counts the views compared in *check.
+absl::StatusOr<std::vector<int>> ConfirmingViews(const StageContext& context, const DetectRoisParameters& parameters,
+                                                 const fs::path& scan_root, const FrameSource& source,
+                                                 const std::vector<TimedPose>& trajectory,
+                                                 const roi::RoiPlacementFinder& finder,
+                                                 const std::vector<roi::RoiPlacement>& candidates,
+                                                 const std::vector<roi::RoiReference>& references,
+                                                 AppearanceCheck* check) {
   std::vector<features::GrayImage> greys;
   std::map<std::pair<int, int>, size_t> reference_of;
   for (size_t r = 0; r < references.size(); ++r) {
@@ -235,7 +223,7 @@ absl::StatusOr<AppearanceCheck> ConfirmByAppearance(const StageContext& context,
     for (roi::PlacementOutline& outline : finder.Outlines(source.camera, *pose, candidates)) {
       const std::vector<int64_t>& detected_in = candidates[outline.placement].frame_indices;
       if (std::find(detected_in.begin(), detected_in.end(), static_cast<int64_t>(i)) != detected_in.end()) continue;
-      if (PolygonAreaPx(outline.polygon_px) < parameters.appearance_min_area_px) continue;
+      if (PolygonArea(outline.polygon_px) < parameters.appearance_min_area_px) continue;
       outlines.push_back(std::move(outline));
     }
     if (outlines.empty()) continue;
@@ -250,7 +238,7 @@ absl::StatusOr<AppearanceCheck> ConfirmByAppearance(const StageContext& context,
       const std::optional<double> ncc =
           roi::ReferenceCorrelation(frame, greys[own->second], *frame_from_reference, outline.polygon_px);
       if (!ncc) continue;
-      ++out.views_compared;
+      ++check->views_compared;
       const double lookalike =
           BestLookalikeCorrelation(references, greys, own->second, frame, *frame_from_reference, outline.polygon_px);
       if (*ncc >= parameters.appearance_min_ncc && *ncc - lookalike >= parameters.appearance_margin) {
@@ -258,6 +246,25 @@ absl::StatusOr<AppearanceCheck> ConfirmByAppearance(const StageContext& context,
       }
     }
   }
+  return confirming_views;
+}
+
+// Placements detected in too few frames (RoiPlacementFinder::FewFramePlacements) that another
+// frame shows as its reference does (DetectRoisParameters::confirm_by_appearance) are added
+// to `placements`, unless a placement is already at their place.
+absl::StatusOr<AppearanceCheck> ConfirmByAppearance(const StageContext& context, const DetectRoisParameters& parameters,
+                                                    const fs::path& scan_root, const FrameSource& source,
+                                                    const std::vector<TimedPose>& trajectory,
+                                                    const roi::RoiPlacementFinder& finder,
+                                                    const std::vector<roi::RoiReference>& references,
+                                                    std::vector<roi::RoiPlacement>* placements) {
+  AppearanceCheck out;
+  const std::vector<roi::RoiPlacement>& candidates = finder.FewFramePlacements();
+  out.candidates = static_cast<int64_t>(candidates.size());
+  if (candidates.empty()) return out;
+  A3D_ASSIGN_OR_RETURN(const std::vector<int> confirming_views,
+                       ConfirmingViews(context, parameters, scan_root, source, trajectory, finder, candidates,
+                                       references, &out));
   // Most confirming views first, so of two look-alikes confirmed at one place the better
   // supported is the one kept.
   std::vector<size_t> order;
@@ -265,6 +272,7 @@ absl::StatusOr<AppearanceCheck> ConfirmByAppearance(const StageContext& context,
     if (confirming_views[k] > 0) order.push_back(k);
   }
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return confirming_views[a] > confirming_views[b]; });
+  out.first_confirmed = placements->size();
   for (size_t k : order) {
     const bool taken = std::any_of(placements->begin(), placements->end(),
                                    [&](const roi::RoiPlacement& p) { return roi::AtOnePlace(p, candidates[k]); });
@@ -354,14 +362,17 @@ absl::StatusOr<Propagation> Propagate(const StageContext& context, const DetectR
   return out;
 }
 
-json PlacementsJson(const std::vector<roi::RoiPlacement>& placements) {
+json PlacementsJson(const Propagation& propagation) {
+  const std::vector<roi::RoiPlacement>& placements = propagation.placements;
   json list = json::array();
   for (size_t i = 0; i < placements.size(); ++i) {
     const roi::RoiPlacement& p = placements[i];
     json corners = json::array();
     for (const Eigen::Vector3d& c : p.corners_world) corners.push_back({c.x(), c.y(), c.z()});
+    const bool by_appearance = propagation.appearance.confirmed > 0 && i >= propagation.appearance.first_confirmed;
     list.push_back({{"placement", i}, {"roi_id", p.roi_id}, {"part", p.part}, {"corners_m", corners},
-                    {"frames", p.frames}, {"detections", p.detections}, {"score", p.score}});
+                    {"frames", p.frames}, {"detections", p.detections}, {"score", p.score},
+                    {"confirmed_by_appearance", by_appearance}});
   }
   return {{"placements", list}};
 }
@@ -544,7 +555,7 @@ absl::StatusOr<StageResult> RunDetectRois(const StageContext& context) {
   A3D_RETURN_IF_ERROR(WriteFileAtomically(context.output_dir / "rejected.csv", tables.rejected));
   if (propagation.ran) {
     A3D_RETURN_IF_ERROR(
-        WriteFileAtomically(context.output_dir / "placements.json", PlacementsJson(propagation.placements).dump(2) + "\n"));
+        WriteFileAtomically(context.output_dir / "placements.json", PlacementsJson(propagation).dump(2) + "\n"));
   }
   json per_roi = json::object();
   for (const auto& [id, counts] : tables.per_roi) per_roi[std::to_string(id)] = counts;

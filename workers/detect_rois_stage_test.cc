@@ -227,6 +227,10 @@ TEST_F(DetectRoisPropagationTest, APlacementDetectedOnceIsConfirmedByHowTheOther
   absl::StatusOr<std::vector<RoiPolygon>> rows = ReadRoiPolygonsCsv(dir_ / "out" / "detections.csv");
   ASSERT_TRUE(rows.ok()) << rows.status();
   ASSERT_EQ(rows->size(), static_cast<size_t>(kFrames)) << "the detection and 5 outlines";
+  const nlohmann::json placements = nlohmann::json::parse(testing::ReadTextFile(dir_ / "out" / "placements.json"));
+  ASSERT_EQ(placements["placements"].size(), 1u);
+  EXPECT_EQ(placements["placements"][0]["frames"], 1);
+  EXPECT_EQ(placements["placements"][0]["confirmed_by_appearance"], true);
   for (const RoiPolygon& row : *rows) {
     EXPECT_GT(roi::ConvexPolygonIou(row.polygon_px, TrueOutline(poses_[row.frame_index])), 0.97)
         << "frame " << row.frame_index;
