@@ -239,11 +239,10 @@ absl::StatusOr<std::vector<int>> ConfirmingViews(const StageContext& context, co
           roi::ReferenceCorrelation(frame, greys[own->second], *frame_from_reference, outline.polygon_px);
       if (!ncc) continue;
       ++check->views_compared;
+      if (*ncc < parameters.appearance_min_ncc) continue;  // the look-alikes need not be warped
       const double lookalike =
           BestLookalikeCorrelation(references, greys, own->second, frame, *frame_from_reference, outline.polygon_px);
-      if (*ncc >= parameters.appearance_min_ncc && *ncc - lookalike >= parameters.appearance_margin) {
-        ++confirming_views[outline.placement];
-      }
+      if (*ncc - lookalike >= parameters.appearance_margin) ++confirming_views[outline.placement];
     }
   }
   return confirming_views;

@@ -262,20 +262,21 @@ json GapsJson(const std::vector<localization::InertialGap>& gaps) {
 }
 
 // The stretches between searches (InertialFillOptions::replace_drift): how many, how many
-// replaced, and why the others were not.
-json DriftJson(const std::vector<localization::InertialDriftStretch>& stretches, int replaced_frames) {
+// replaced, the one-sided frames refused, and why the other stretches were kept.
+json DriftJson(const localization::InertialFillReport& report) {
   int replaced = 0;
   json kept = json::object();
-  for (const localization::InertialDriftStretch& stretch : stretches) {
+  for (const localization::InertialDriftStretch& stretch : report.drift) {
     if (stretch.replaced) {
       ++replaced;
     } else {
       kept[stretch.reason] = kept.value(stretch.reason, 0) + 1;
     }
   }
-  return {{"stretches", stretches.size()},
+  return {{"stretches", report.drift.size()},
           {"replaced_stretches", replaced},
-          {"replaced_frames", replaced_frames},
+          {"replaced_frames", report.drift_replaced_frames},
+          {"refused_frames", report.drift_refused_frames},
           {"kept", kept}};
 }
 
@@ -307,10 +308,7 @@ json FillFromImu(const Recording& recording, const LocalizeRecordingParameters& 
   if (!report->gaps.empty() || parameters.inertial.replace_drift) {
     out["calibration"] = CalibrationJson(report->calibration);
   }
-  if (parameters.inertial.replace_drift) {
-    out["drift"] = DriftJson(report->drift, report->drift_replaced_frames);
-    out["drift"]["refused_frames"] = report->drift_refused_frames;
-  }
+  if (parameters.inertial.replace_drift) out["drift"] = DriftJson(*report);
   return out;
 }
 

@@ -399,6 +399,11 @@ Anchors FindAnchors(const std::vector<FrameLocalization>& frames, size_t frame_b
   return anchors;
 }
 
+// The angular velocity the gyroscope sample reads, unbiased, in camera axes (rad/s).
+Eigen::Vector3d CameraRate(const ImuSample& sample, const ImuCalibration& calibration) {
+  return calibration.camera_from_imu * (sample.gyro_rad_s - calibration.gyro_bias_rad_s);
+}
+
 // The gyroscope from the frame before to the frame after, corrected (in proportion to time,
 // about world axes) onto the frame after's orientation. Returns the correction's angle.
 double PropagateOrientation(const std::vector<FrameLocalization>& frames, const std::vector<ImuSample>& imu,
@@ -415,7 +420,7 @@ double PropagateOrientation(const std::vector<FrameLocalization>& frames, const 
   int64_t t_prev = t_a;
   for (int64_t t : grid) {
     const size_t j = CoveringSample(imu, t);
-    const Eigen::Vector3d omega_camera = calibration.camera_from_imu * (imu[j].gyro_rad_s - calibration.gyro_bias_rad_s);
+    const Eigen::Vector3d omega_camera = CameraRate(imu[j], calibration);
     rotation = (rotation * RotationFromVector(omega_camera * Seconds(t - t_prev))).normalized();
     predicted.push_back({t, rotation});
     t_prev = t;
@@ -701,11 +706,43 @@ Eigen::Quaterniond GyroRotation(const std::vector<ImuSample>& imu, const ImuCali
   for (size_t j = CoveringSample(imu, t0_ns); j < imu.size() && t_prev < t1_ns; ++j) {
     const int64_t t = std::min(imu[j].timestamp_ns, t1_ns);
     if (t <= t_prev) continue;
-    const Eigen::Vector3d omega_camera = calibration.camera_from_imu * (imu[j].gyro_rad_s - calibration.gyro_bias_rad_s);
+    const Eigen::Vector3d omega_camera = CameraRate(imu[j], calibration);
     rotation = (rotation * RotationFromVector(omega_camera * Seconds(t - t_prev))).normalized();
     t_prev = t;
   }
   return rotation;
+}
+
+// The tracked frames from the searched frame c outward (step -1 back, +1 on), up to
+// drift_max_s, when they end at a lost frame or the recording's end (one-sided); else none.
+std::vector<size_t> OneSidedRun(const std::vector<FrameLocalization>& frames, size_t c, int step, double max_s) {
+  std::vector<size_t> run;
+  size_t i = c + step;
+  for (; i < frames.size(); i += step) {
+    if (frames[i].status != FrameStatus::kTracked || frames[i].inertial) break;
+    if (std::abs(Seconds(frames[i].timestamp_ns - frames[c].timestamp_ns)) > max_s) break;
+    run.push_back(i);
+  }
+  const bool one_sided = i >= frames.size() || frames[i].status == FrameStatus::kLost;
+  return one_sided ? run : std::vector<size_t>{};
+}
+
+// The first of `run` (going away from c) whose rotation strays from the gyroscope's,
+// integrated from c one frame interval at a time, by more than max_deg; run.size() if none.
+size_t FirstStrayingFrame(const std::vector<FrameLocalization>& frames, const std::vector<ImuSample>& imu,
+                          const ImuCalibration& calibration, size_t c, const std::vector<size_t>& run, double max_deg) {
+  Eigen::Quaterniond rotation = frames[c].world_from_camera.rotation;
+  int64_t t_prev = frames[c].timestamp_ns;
+  for (size_t k = 0; k < run.size(); ++k) {
+    const int64_t t = frames[run[k]].timestamp_ns;
+    rotation = t > t_prev ? (rotation * GyroRotation(imu, calibration, t_prev, t)).normalized()
+                          : (rotation * GyroRotation(imu, calibration, t, t_prev).inverse()).normalized();
+    t_prev = t;
+    if (kDegPerRad * RotationVector(frames[run[k]].world_from_camera.rotation * rotation.inverse()).norm() > max_deg) {
+      return k;
+    }
+  }
+  return run.size();
 }
 
 // Tracked frames with a searched frame on one side only (the flow carried them from it into
@@ -720,38 +757,16 @@ int RefuseOneSidedDrift(std::vector<FrameLocalization>& frames, const std::vecto
   for (size_t c = 0; c < frames.size(); ++c) {
     if (!IsConfirmed(frames[c])) continue;
     for (const int step : {-1, +1}) {
-      // The tracked frames from c outward, up to drift_max_s; one-sided when they end at a
-      // lost frame or the recording's end.
-      std::vector<size_t> run;
-      size_t i = c + step;
-      for (; i < frames.size(); i += step) {
-        if (frames[i].status != FrameStatus::kTracked || frames[i].inertial) break;
-        if (std::abs(Seconds(frames[i].timestamp_ns - frames[c].timestamp_ns)) > options.drift_max_s) break;
-        run.push_back(i);
-      }
-      const bool one_sided = i >= frames.size() || frames[i].status == FrameStatus::kLost;
-      if (run.empty() || !one_sided) continue;
-      const int64_t far_ns = frames[run.back()].timestamp_ns;
-      if (!ImuCovers(imu, std::min(far_ns, frames[c].timestamp_ns), std::max(far_ns, frames[c].timestamp_ns),
-                     options.max_imu_interval_s)) {
-        continue;
-      }
-      for (size_t k = 0; k < run.size(); ++k) {
-        FrameLocalization& frame = frames[run[k]];
-        const Eigen::Quaterniond& searched = frames[c].world_from_camera.rotation;
-        const Eigen::Quaterniond imu_rotation =
-            step < 0 ? searched * GyroRotation(imu, calibration, frame.timestamp_ns, frames[c].timestamp_ns).inverse()
-                     : searched * GyroRotation(imu, calibration, frames[c].timestamp_ns, frame.timestamp_ns);
-        const double deviation_deg =
-            kDegPerRad * RotationVector(frame.world_from_camera.rotation * imu_rotation.inverse()).norm();
-        if (deviation_deg <= options.drift_refuse_above_deg) continue;
-        for (size_t r = k; r < run.size(); ++r) {
-          FrameLocalization lost;
-          lost.timestamp_ns = frames[run[r]].timestamp_ns;
-          frames[run[r]] = lost;
-          ++refused;
-        }
-        break;
+      const std::vector<size_t> run = OneSidedRun(frames, c, step, options.drift_max_s);
+      if (run.empty()) continue;
+      const int64_t far_ns = frames[run.back()].timestamp_ns, c_ns = frames[c].timestamp_ns;
+      if (!ImuCovers(imu, std::min(far_ns, c_ns), std::max(far_ns, c_ns), options.max_imu_interval_s)) continue;
+      for (size_t k = FirstStrayingFrame(frames, imu, calibration, c, run, options.drift_refuse_above_deg);
+           k < run.size(); ++k) {
+        FrameLocalization lost;
+        lost.timestamp_ns = frames[run[k]].timestamp_ns;
+        frames[run[k]] = lost;
+        ++refused;
       }
     }
   }
