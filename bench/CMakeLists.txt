@@ -50,6 +50,10 @@ if(TARGET a3d_fusion)
   add_executable(fusion_bench fusion_bench.cc)
   target_link_libraries(fusion_bench PRIVATE a3d_fusion a3d_eval a3d_raycast a3d_scan CLI11::CLI11
                         nlohmann_json::nlohmann_json)
+  # The free-space carve alone (ms per frame, cells), and the grid for an existing mesh:
+  # build/bench/free_space_bench --scan DIR --trajectory TUM --out FILE; JSON on stdout.
+  add_executable(free_space_bench free_space_bench.cc)
+  target_link_libraries(free_space_bench PRIVATE a3d_fusion a3d_scan CLI11::CLI11 nlohmann_json::nlohmann_json)
 endif()
 
 # detect-rois' detector on a scan's HD video (issue 8): ms per frame, fps, index build.

@@ -59,12 +59,24 @@ absl::StatusOr<PoseSource> FindPoses(const StageContext& context, const FuseMesh
       "trajectory) or give --param trajectory=FILE (TUM)");
 }
 
+json FreeSpaceJson(const FuseMeshParameters& parameters, const fusion::FreeSpaceGrid& grid) {
+  if (!parameters.free_space) return {{"written", false}};
+  return {{"written", true},
+          {"cell_size_m", grid.cell_size_m()},
+          {"pixel_stride", parameters.free_space_options.pixel_stride},
+          {"surface_margin_m", parameters.free_space_options.surface_margin_m},
+          {"free_cells", grid.free_cells()},
+          {"free_volume_m3", grid.free_cells() * std::pow(grid.cell_size_m(), 3)},
+          {"blocks", grid.blocks()}};
+}
+
 }  // namespace
 
 absl::StatusOr<FuseMeshParameters> FuseMeshParametersFrom(const json& parameters) {
   A3D_RETURN_IF_ERROR(CheckParameterKeys(parameters, {"voxel_size_m", "truncation_m", "max_depth_m", "memory_budget_mb",
                                                       "min_component_faces", "frame_stride", "threads", "trajectory",
-                                                      "depth_noise_weighting"}));
+                                                      "depth_noise_weighting", "free_space", "free_space_cell_m",
+                                                      "free_space_pixel_stride"}));
   FuseMeshParameters out;
   A3D_ASSIGN_OR_RETURN(out.tsdf.voxel_size_m, DoubleParameter(parameters, "voxel_size_m", 0.01));
   A3D_ASSIGN_OR_RETURN(out.tsdf.truncation_m, DoubleParameter(parameters, "truncation_m", 4 * out.tsdf.voxel_size_m));
@@ -84,6 +96,17 @@ absl::StatusOr<FuseMeshParameters> FuseMeshParametersFrom(const json& parameters
   out.frame_stride = static_cast<int>(stride);
   out.tsdf.threads = static_cast<int>(threads);
   A3D_ASSIGN_OR_RETURN(out.trajectory, StringParameter(parameters, "trajectory", ""));
+  A3D_ASSIGN_OR_RETURN(out.free_space, BoolParameter(parameters, "free_space", out.free_space));
+  fusion::FreeSpaceOptions& free = out.free_space_options;
+  A3D_ASSIGN_OR_RETURN(free.cell_size_m, DoubleParameter(parameters, "free_space_cell_m", free.cell_size_m));
+  A3D_ASSIGN_OR_RETURN(const int64_t pixel_stride, IntParameter(parameters, "free_space_pixel_stride", free.pixel_stride));
+  if (free.cell_size_m < 0.005 || free.cell_size_m > 0.5) {
+    return absl::InvalidArgumentError("parameter 'free_space_cell_m' must be in [0.005, 0.5] m");
+  }
+  if (pixel_stride < 1 || pixel_stride > 64) return absl::InvalidArgumentError("parameter 'free_space_pixel_stride' must be in [1, 64]");
+  free.pixel_stride = static_cast<int>(pixel_stride);
+  free.min_depth_m = out.tsdf.min_depth_m;
+  free.max_depth_m = out.tsdf.max_depth_m;
   return out;
 }
 
@@ -110,7 +133,8 @@ absl::StatusOr<StageResult> RunFuseMesh(const StageContext& context) {
   if (parameters.tsdf.memory_budget_bytes > 0) parameters.tsdf.swap_dir = swap_dir;
   A3D_ASSIGN_OR_RETURN(std::unique_ptr<fusion::TsdfVolume> volume, fusion::TsdfVolume::Create(parameters.tsdf));
 
-  double integrate_s = 0, read_s = 0;
+  fusion::FreeSpaceGrid free_space(parameters.free_space_options);
+  double integrate_s = 0, read_s = 0, carve_s = 0;
   for (size_t n = 0; n < frames.size(); ++n) {
     const RgbdFrame& frame = scan.frames[frames[n]];
     A3D_RETURN_IF_ERROR(context.progress.CheckCancelled("fuse-mesh"));
@@ -125,6 +149,12 @@ absl::StatusOr<StageResult> RunFuseMesh(const StageContext& context) {
     absl::Status integrated = volume->Integrate(depth, &rgb, scan.camera, *frame_poses[frames[n]]);
     if (!integrated.ok()) return Annotate(integrated, absl::StrCat("integrating ", frame.depth_path));
     integrate_s += SecondsSince(integrate_start);
+    if (parameters.free_space) {
+      const auto carve_start = StageClock::now();
+      A3D_RETURN_IF_ERROR(Annotate(free_space.Carve(depth, scan.camera, *frame_poses[frames[n]]),
+                                   absl::StrCat("carving free space from ", frame.depth_path)));
+      carve_s += SecondsSince(carve_start);
+    }
   }
   context.progress.Report(0.9, "extracting the mesh");
   const auto extract_start = StageClock::now();
@@ -137,6 +167,7 @@ absl::StatusOr<StageResult> RunFuseMesh(const StageContext& context) {
   context.progress.Report(0.97, "writing the mesh");
   A3D_RETURN_IF_ERROR(WritePly(mesh, context.output_dir / "mesh.ply"));
   A3D_RETURN_IF_ERROR(WriteGlb(mesh, context.output_dir / "mesh.glb"));
+  if (parameters.free_space) A3D_RETURN_IF_ERROR(free_space.Write(context.output_dir / "free_space.bin"));
   std::error_code error;
   fs::remove_all(swap_dir, error);
 
@@ -153,9 +184,11 @@ absl::StatusOr<StageResult> RunFuseMesh(const StageContext& context) {
                  {"peak_block_bytes", stats.peak_resident_bytes},
                  {"vertices", mesh.vertices.size()},
                  {"faces", mesh.faces.size()},
+                 {"free_space", FreeSpaceJson(parameters, free_space)},
                  {"timings_s",
                   {{"read", read_s},
                    {"integrate", integrate_s},
+                   {"carve_free_space", carve_s},
                    {"extract", extract_s},
                    {"total", SecondsSince(start)}}},
                  {"integrate_ms_per_frame", 1000 * integrate_s / frames.size()}};
@@ -163,6 +196,7 @@ absl::StatusOr<StageResult> RunFuseMesh(const StageContext& context) {
   StageResult result;
   result.summary = report;
   result.outputs = {{"mesh", "mesh.ply"}, {"mesh_glb", "mesh.glb"}, {"summary", "report.json"}};
+  if (parameters.free_space) result.outputs.emplace_back("free_space", "free_space.bin");
   result.headline = absl::StrFormat("%d of %d frames fused, %d vertices, %d faces, %d blocks (%d swapped out)",
                                     frames.size(), scan.frames.size(), mesh.vertices.size(), mesh.faces.size(),
                                     stats.blocks, stats.blocks_written);

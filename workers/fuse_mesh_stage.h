@@ -19,6 +19,7 @@
 // (1: every frame), threads (2), trajectory (see above).
 
 #include "absl/status/statusor.h"
+#include "core/fusion/free_space.h"
 #include "core/fusion/tsdf_volume.h"
 #include "workers/stage.h"
 
@@ -29,6 +30,10 @@ struct FuseMeshParameters {
   fusion::MeshExtractionOptions extraction;
   int frame_stride = 1;
   std::string trajectory;  // parameter `trajectory`, empty when not given
+  // The space the depth saw through (core/fusion/free_space.h), for map-gaze's check of rays
+  // through the mesh's holes: parameter `free_space` (default true) writes free_space.bin.
+  bool free_space = true;
+  fusion::FreeSpaceOptions free_space_options;
 };
 
 absl::StatusOr<FuseMeshParameters> FuseMeshParametersFrom(const nlohmann::json& parameters);

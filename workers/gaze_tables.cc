@@ -41,8 +41,8 @@ absl::Status WriteGazeHitsTable(const std::vector<GazeSample>& samples, const st
     const bool valid_pixel = samples[i].valid && samples[i].gaze_px.allFinite();
     absl::StrAppend(&text, hit.timestamp_ns, ",", ToAbsl(gaze::GazeHitStatusName(hit.status)), ",",
                     valid_pixel ? Number(samples[i].gaze_px.x()) : "", ",",
-                    valid_pixel ? Number(samples[i].gaze_px.y()) : "", ",", Vector(hit.point_world, hit.hit()), ",",
-                    hit.face, ",", RoiOfFace(face_roi, hit.face), ",", hit.hit() ? Number(hit.distance_m) : "", ",",
+                    valid_pixel ? Number(samples[i].gaze_px.y()) : "", ",", Vector(hit.point_world, hit.has_point()), ",",
+                    hit.face, ",", RoiOfFace(face_roi, hit.face), ",", hit.has_point() ? Number(hit.distance_m) : "", ",",
                     Vector(hit.origin_world, has_ray), ",", Vector(hit.direction_world, has_ray), "\n");
   }
   return WriteFileAtomically(path, text);

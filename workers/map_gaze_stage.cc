@@ -61,6 +61,9 @@ struct Inputs {
   std::unique_ptr<RaycastScene> scene;
   StageInput trajectory_input;
   std::vector<TimedPose> trajectory;
+  std::optional<StageInput> free_space_input;  // none: every mesh hit is taken as it is
+  std::optional<fusion::FreeSpaceGrid> free_space;
+  const fusion::FreeSpaceGrid* free_space_or_null() const { return free_space ? &*free_space : nullptr; }
 };
 
 absl::Status RequireIncreasing(const std::vector<TimedPose>& trajectory, const StageInput& input) {
@@ -102,6 +105,12 @@ absl::StatusOr<Inputs> ReadInputs(const StageContext& context, const MapGazePara
   in.scene = *std::move(scene);
   A3D_ASSIGN_OR_RETURN(in.trajectory, ReadTumTrajectory(in.trajectory_input.path));
   A3D_RETURN_IF_ERROR(RequireIncreasing(in.trajectory, in.trajectory_input));
+  if (parameters.check_unobserved) in.free_space_input = FindStageInput(context, "free_space", parameters.free_space);
+  if (in.free_space_input) {
+    absl::StatusOr<fusion::FreeSpaceGrid> grid = fusion::FreeSpaceGrid::Read(in.free_space_input->path);
+    if (!grid.ok()) return Annotate(grid.status(), in.free_space_input->description);
+    in.free_space = *std::move(grid);
+  }
   return in;
 }
 
@@ -116,7 +125,9 @@ absl::StatusOr<std::vector<gaze::GazeHit>> MapInChunks(const StageContext& conte
                             absl::StrFormat("mapping gaze sample %d of %d", first + 1, samples.size()));
     const std::vector<GazeSample> chunk(samples.begin() + first,
                                         samples.begin() + std::min(samples.size(), first + kSamplesPerChunk));
-    for (gaze::GazeHit& hit : gaze::MapGaze(chunk, in.trajectory, in.camera, *in.scene, options)) hits.push_back(hit);
+    for (gaze::GazeHit& hit : gaze::MapGaze(chunk, in.trajectory, in.camera, *in.scene, options, in.free_space_or_null())) {
+      hits.push_back(hit);
+    }
   }
   return hits;
 }
@@ -152,12 +163,14 @@ FixationRow MakeFixationRow(const gaze::Fixation& fixation, const std::vector<ga
   }
   if (with_ray == 0) return row;
   const Eigen::Vector3d origin = origin_sum / with_ray;
-  const RayHit cast = in.scene->Cast(origin.cast<float>(), fixation.mean_direction_world.cast<float>(), 0,
-                                     static_cast<float>(options.max_distance_m));
-  if (!cast.hit()) return row;
-  row.point_world = origin + static_cast<double>(cast.distance_m) * fixation.mean_direction_world;
-  row.face_id = cast.face_id;
-  if (cast.face_id < static_cast<int>(in.mesh.face_roi.size())) row.roi_id = in.mesh.face_roi[cast.face_id];
+  const std::optional<gaze::SurfacePoint> surface =
+      gaze::CastGazeRay(origin, fixation.mean_direction_world, *in.scene, options, in.free_space_or_null());
+  if (!surface) return row;
+  row.point_world = origin + surface->distance_m * fixation.mean_direction_world;
+  row.face_id = surface->face;
+  if (surface->face >= 0 && surface->face < static_cast<int>(in.mesh.face_roi.size())) {
+    row.roi_id = in.mesh.face_roi[surface->face];
+  }
   return row;
 }
 
@@ -165,11 +178,25 @@ json StatusCounts(const std::vector<gaze::GazeHit>& hits) {
   json counts = json::object();
   for (const gaze::GazeHitStatus status :
        {gaze::GazeHitStatus::kHit, gaze::GazeHitStatus::kInvalidSample, gaze::GazeHitStatus::kOutsideImage,
-        gaze::GazeHitStatus::kNoPose, gaze::GazeHitStatus::kNoSurface}) {
+        gaze::GazeHitStatus::kNoPose, gaze::GazeHitStatus::kNoSurface, gaze::GazeHitStatus::kUnobserved}) {
     counts[std::string(gaze::GazeHitStatusName(status))] =
         std::count_if(hits.begin(), hits.end(), [&](const gaze::GazeHit& hit) { return hit.status == status; });
   }
   return counts;
+}
+
+// What the free-space check did: the grid it used, or why there was none.
+json FreeSpaceJson(const Inputs& in, const json& counts) {
+  if (!in.free_space) {
+    return {{"source", nullptr},
+            {"note", "no free space given (fuse-mesh's free_space.bin): every mesh hit is taken as it is, holes included"}};
+  }
+  const int64_t unobserved = counts["unobserved"].get<int64_t>(), hits = counts["hit"].get<int64_t>();
+  return {{"source", in.free_space_input->description},
+          {"cell_size_m", in.free_space->cell_size_m()},
+          {"free_cells", in.free_space->free_cells()},
+          {"unobserved_samples", unobserved},
+          {"unobserved_share_of_points", unobserved + hits > 0 ? static_cast<double>(unobserved) / (unobserved + hits) : 0.0}};
 }
 
 std::vector<std::string> Warnings(const json& counts, size_t samples, size_t poses) {
@@ -191,10 +218,21 @@ absl::StatusOr<MapGazeParameters> MapGazeParametersFrom(const json& p) {
       p, {"mesh", "trajectory", "format", "max_pose_gap_ms", "max_distance_m", "fixation_filter",
           "ivt_velocity_threshold_deg_s", "ivt_velocity_window_ms", "ivt_max_gap_fill_ms", "ivt_merge_adjacent",
           "ivt_merge_max_gap_ms", "ivt_merge_max_angle_deg", "ivt_min_duration_ms", "idt_max_dispersion_deg",
-          "idt_min_duration_ms", "idt_max_duration_ms", "saliency_sigma_m", "saliency_radius_sigmas", "scan_id"}));
+          "idt_min_duration_ms", "idt_max_duration_ms", "saliency_sigma_m", "saliency_radius_sigmas", "scan_id",
+          "free_space", "check_unobserved", "unobserved_min_hole_m", "unobserved_skin_m",
+          "unobserved_max_edge_distance_m"}));
   MapGazeParameters out;
   A3D_ASSIGN_OR_RETURN(out.mesh, StringParameter(p, "mesh", ""));
   A3D_ASSIGN_OR_RETURN(out.trajectory, StringParameter(p, "trajectory", ""));
+  A3D_ASSIGN_OR_RETURN(out.free_space, StringParameter(p, "free_space", ""));
+  A3D_ASSIGN_OR_RETURN(out.check_unobserved, BoolParameter(p, "check_unobserved", out.check_unobserved));
+  A3D_ASSIGN_OR_RETURN(out.mapping.unobserved.min_hole_m,
+                       DoubleParameterIn(p, "unobserved_min_hole_m", out.mapping.unobserved.min_hole_m, 0.01, 10));
+  A3D_ASSIGN_OR_RETURN(out.mapping.unobserved.skin_m,
+                       DoubleParameterIn(p, "unobserved_skin_m", out.mapping.unobserved.skin_m, 0, 10));
+  A3D_ASSIGN_OR_RETURN(out.mapping.unobserved.max_edge_distance_m,
+                       DoubleParameterIn(p, "unobserved_max_edge_distance_m",
+                                         out.mapping.unobserved.max_edge_distance_m, 0.001, 10));
   A3D_ASSIGN_OR_RETURN(out.format, StringParameter(p, "format", out.format));
   A3D_ASSIGN_OR_RETURN(const double max_gap_ms,
                        DoubleParameterIn(p, "max_pose_gap_ms", 1e-6 * out.mapping.max_pose_gap_ns, 0, 10000));
@@ -283,6 +321,7 @@ absl::StatusOr<StageResult> RunMapGaze(const StageContext& context) {
       {"mesh",
        {{"source", in.mesh_input.description}, {"vertices", in.mesh.vertices.size()}, {"faces", in.mesh.faces.size()}}},
       {"trajectory", {{"source", in.trajectory_input.description}, {"poses", in.trajectory.size()}}},
+      {"free_space", FreeSpaceJson(in, counts)},
       {"warnings", Warnings(counts, hits.size(), in.trajectory.size())},
       {"timings_s",
        {{"read", read_s},

@@ -40,6 +40,8 @@ namespace a3d::workers {
 struct MapGazeParameters {
   std::string mesh;        // parameter `mesh`, empty when not given
   std::string trajectory;  // parameter `trajectory`, empty when not given
+  std::string free_space;  // parameter `free_space` (fuse-mesh's free_space.bin), empty when not given
+  bool check_unobserved = true;  // parameter `check_unobserved`: use the free space when there is one
   std::string format = "auto";
   gaze::GazeMappingOptions mapping;
   std::string fixation_filter = "ivt";  // "ivt" or "idt"

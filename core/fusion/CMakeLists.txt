@@ -9,7 +9,7 @@ if(NOT A3D_FUSION_SOURCES)
 endif()
 a3d_module(NAME fusion
   SOURCES ${A3D_FUSION_SOURCES}
-  PUBLIC_DEPS a3d_features a3d_mesh a3d_camera a3d_geometry a3d_util)
+  PUBLIC_DEPS a3d_features a3d_mesh a3d_camera a3d_geometry a3d_util absl::flat_hash_map)
 if(A3D_FUSION_TESTS)
   a3d_test(NAME fusion_test SOURCES ${A3D_FUSION_TESTS} DEPS a3d_fusion a3d_mesh)
 endif()

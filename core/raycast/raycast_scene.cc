@@ -83,6 +83,7 @@ RayHit PacketLaneHit(const RTCRayHit16& packet, int lane) {
   hit.distance_m = packet.ray.tfar[lane];
   hit.face_id = static_cast<int>(packet.hit.primID[lane]);
   hit.barycentric_uv = {packet.hit.u[lane], packet.hit.v[lane]};
+  hit.normal_world = {packet.hit.Ng_x[lane], packet.hit.Ng_y[lane], packet.hit.Ng_z[lane]};
   return hit;
 }
 
@@ -184,6 +185,7 @@ RayHit RaycastScene::Cast(const Eigen::Vector3f& origin_world,
   hit.distance_m = ray_hit.ray.tfar;
   hit.face_id = static_cast<int>(ray_hit.hit.primID);
   hit.barycentric_uv = {ray_hit.hit.u, ray_hit.hit.v};
+  hit.normal_world = {ray_hit.hit.Ng_x, ray_hit.hit.Ng_y, ray_hit.hit.Ng_z};
   return hit;
 }
 

@@ -20,6 +20,8 @@ struct RayHit {
   int face_id = -1;
   // Position in the face: p = (1 - u - v) * a + u * b + v * c for face (a, b, c).
   Eigen::Vector2f barycentric_uv = Eigen::Vector2f::Zero();
+  // The face's geometric normal (Embree's Ng: not unit length, either side).
+  Eigen::Vector3f normal_world = Eigen::Vector3f::Zero();
   bool hit() const { return face_id >= 0; }
 };
 
