@@ -610,7 +610,7 @@ TEST(ServiceEndToEnd, BuildModelOnAnUploadedScan) {
   const pb::Job fused = WatchUntilFinal(*jobs, admin, mesh_job.id().value());
   ASSERT_EQ(fused.state(), pb::JOB_STATE_SUCCEEDED)
       << fused.last_error() << "\n" << testing::ReadTextFile(cluster.root() / "logs" / "worker.err");
-  for (const char* output : {"mesh", "mesh_glb", "summary"}) EXPECT_TRUE(fused.outputs().count(output)) << output;
+  for (const char* output : {"mesh", "mesh_glb", "free_space", "summary"}) EXPECT_TRUE(fused.outputs().count(output)) << output;
   EXPECT_EQ(fused.result_summary().fields().at("poses").string_value(), "the model's trajectory (job input)");
   const fs::path mesh_path = cluster.root() / "mesh.ply";
   ASSERT_TRUE(rpc::DownloadBlobToFile(*blobs, fused.outputs().at("mesh"), mesh_path, transfer).ok());
@@ -743,6 +743,11 @@ TEST(ServiceEndToEnd, BuildModelOnAnUploadedScan) {
   EXPECT_EQ(mapped.inputs().at("trajectory").sha256(), localized.outputs().at("trajectory").sha256());
   // The ROI-labelled mesh of the model the recording was localized in (project-rois').
   EXPECT_EQ(mapped.inputs().at("mesh").sha256(), projected.outputs().at("mesh_rois").sha256());
+  // With the free space of the fuse-mesh job whose mesh project-rois labelled.
+  ASSERT_TRUE(mapped.inputs().count("free_space"));
+  EXPECT_EQ(mapped.inputs().at("free_space").sha256(), fused.outputs().at("free_space").sha256());
+  EXPECT_EQ(mapped.result_summary().fields().at("free_space").struct_value().fields().at("source").string_value(),
+            "job input 'free_space'");
   for (const char* output : {"gaze_hits", "fixations", "saliency", "saliency_values", "summary"}) {
     EXPECT_TRUE(mapped.outputs().count(output)) << output;
   }

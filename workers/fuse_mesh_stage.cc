@@ -64,6 +64,7 @@ json FreeSpaceJson(const FuseMeshParameters& parameters, const fusion::FreeSpace
   return {{"written", true},
           {"cell_size_m", grid.cell_size_m()},
           {"pixel_stride", parameters.free_space_options.pixel_stride},
+          {"frame_stride", parameters.free_space_frame_stride},
           {"surface_margin_m", parameters.free_space_options.surface_margin_m},
           {"free_cells", grid.free_cells()},
           {"free_volume_m3", grid.free_cells() * std::pow(grid.cell_size_m(), 3)},
@@ -76,7 +77,7 @@ absl::StatusOr<FuseMeshParameters> FuseMeshParametersFrom(const json& parameters
   A3D_RETURN_IF_ERROR(CheckParameterKeys(parameters, {"voxel_size_m", "truncation_m", "max_depth_m", "memory_budget_mb",
                                                       "min_component_faces", "frame_stride", "threads", "trajectory",
                                                       "depth_noise_weighting", "free_space", "free_space_cell_m",
-                                                      "free_space_pixel_stride"}));
+                                                      "free_space_pixel_stride", "free_space_frame_stride"}));
   FuseMeshParameters out;
   A3D_ASSIGN_OR_RETURN(out.tsdf.voxel_size_m, DoubleParameter(parameters, "voxel_size_m", 0.01));
   A3D_ASSIGN_OR_RETURN(out.tsdf.truncation_m, DoubleParameter(parameters, "truncation_m", 4 * out.tsdf.voxel_size_m));
@@ -105,6 +106,12 @@ absl::StatusOr<FuseMeshParameters> FuseMeshParametersFrom(const json& parameters
   }
   if (pixel_stride < 1 || pixel_stride > 64) return absl::InvalidArgumentError("parameter 'free_space_pixel_stride' must be in [1, 64]");
   free.pixel_stride = static_cast<int>(pixel_stride);
+  A3D_ASSIGN_OR_RETURN(const int64_t free_frame_stride,
+                       IntParameter(parameters, "free_space_frame_stride", out.free_space_frame_stride));
+  if (free_frame_stride < 1 || free_frame_stride > 1000) {
+    return absl::InvalidArgumentError("parameter 'free_space_frame_stride' must be in [1, 1000]");
+  }
+  out.free_space_frame_stride = static_cast<int>(free_frame_stride);
   free.min_depth_m = out.tsdf.min_depth_m;
   free.max_depth_m = out.tsdf.max_depth_m;
   return out;
@@ -149,7 +156,7 @@ absl::StatusOr<StageResult> RunFuseMesh(const StageContext& context) {
     absl::Status integrated = volume->Integrate(depth, &rgb, scan.camera, *frame_poses[frames[n]]);
     if (!integrated.ok()) return Annotate(integrated, absl::StrCat("integrating ", frame.depth_path));
     integrate_s += SecondsSince(integrate_start);
-    if (parameters.free_space) {
+    if (parameters.free_space && n % parameters.free_space_frame_stride == 0) {
       const auto carve_start = StageClock::now();
       A3D_RETURN_IF_ERROR(Annotate(free_space.Carve(depth, scan.camera, *frame_poses[frames[n]]),
                                    absl::StrCat("carving free space from ", frame.depth_path)));

@@ -34,6 +34,7 @@ struct FuseMeshParameters {
   // through the mesh's holes: parameter `free_space` (default true) writes free_space.bin.
   bool free_space = true;
   fusion::FreeSpaceOptions free_space_options;
+  int free_space_frame_stride = 2;  // of the fused frames: the camera moves little in between
 };
 
 absl::StatusOr<FuseMeshParameters> FuseMeshParametersFrom(const nlohmann::json& parameters);

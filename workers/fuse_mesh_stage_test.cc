@@ -67,8 +67,31 @@ TEST(FuseMeshStage, FusesTheScanWithItsTrajectoryIntoPlyAndGlb) {
   EXPECT_EQ(glb->faces.size(), ply->faces.size());
   EXPECT_TRUE(fs::exists(dir.path() / "out" / "report.json"));
   EXPECT_FALSE(fs::exists(dir.path() / "out" / "swap")) << "the swap folder is scratch";
-  ASSERT_EQ(result->outputs.size(), 3u);
+  ASSERT_EQ(result->outputs.size(), 4u);
   EXPECT_EQ(result->outputs[0].first, "mesh");
+  // The free space the depth saw through, for map-gaze: every other frame carved.
+  EXPECT_EQ(result->outputs[3].first, "free_space");
+  const absl::StatusOr<fusion::FreeSpaceGrid> free_space = fusion::FreeSpaceGrid::Read(dir.path() / "out" / "free_space.bin");
+  ASSERT_TRUE(free_space.ok()) << free_space.status();
+  EXPECT_GT(free_space->free_cells(), 0);
+  EXPECT_EQ(result->summary["free_space"]["free_cells"].get<int64_t>(), free_space->free_cells());
+  EXPECT_EQ(result->summary["free_space"]["frame_stride"], 2);
+}
+
+TEST(FuseMeshStage, FreeSpaceCanBeLeftOutAndItsParametersAreBounded) {
+  testing::TempDir dir;
+  testing::WriteTinyScan(dir.path() / "scan", 2);
+  const absl::StatusOr<StageResult> result = RunStage("fuse-mesh", ContextFor(dir.path(), {{"free_space", false}}));
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ(result->outputs.size(), 3u);
+  EXPECT_FALSE(fs::exists(dir.path() / "out" / "free_space.bin"));
+  EXPECT_EQ(result->summary["free_space"]["written"], false);
+  EXPECT_THAT(std::string(FuseMeshParametersFrom({{"free_space_cell_m", 1.0}}).status().message()),
+              HasSubstr("'free_space_cell_m' must be in [0.005, 0.5]"));
+  EXPECT_THAT(std::string(FuseMeshParametersFrom({{"free_space_pixel_stride", 0}}).status().message()),
+              HasSubstr("'free_space_pixel_stride' must be in [1, 64]"));
+  EXPECT_THAT(std::string(FuseMeshParametersFrom({{"free_space_frame_stride", 0}}).status().message()),
+              HasSubstr("'free_space_frame_stride' must be in [1, 1000]"));
 }
 
 TEST(FuseMeshStage, TrajectoryParameterChoosesTheFrames) {

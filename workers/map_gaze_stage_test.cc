@@ -12,6 +12,8 @@
 #include "absl/strings/str_split.h"
 #include "core/capture/recording_io.h"
 #include "core/eval/result_tables.h"
+#include "core/fusion/free_space.h"
+#include "core/fusion/fusion_testing.h"
 #include "core/mesh/ply_io.h"
 #include "core/scan/tum_format.h"
 #include "core/util/file_io.h"
@@ -228,6 +230,64 @@ TEST_F(MapGazeStageTest, WithoutMeshOrTrajectoryItSaysWhatToRun) {
   scan.subject_kind = "scan";
   EXPECT_THAT(std::string(RunStage("map-gaze", scan).status().message()),
               HasSubstr("works on a recording, not a scan"));
+}
+
+// The scan saw a surface 11 cm before the wall (free space carved to 1.85 m) that the mesh
+// lacks: every ray reaches the wall through 15 cm of unobserved space, near the wall, so
+// each mapped sample becomes "unobserved" with its point at 1.85 m.
+TEST_F(MapGazeStageTest, WithTheScansFreeSpaceRaysThroughUnobservedSpaceStopWhereItBegins) {
+  fusion::FreeSpaceOptions options;
+  options.pixel_stride = 1;
+  fusion::FreeSpaceGrid grid(options);
+  ASSERT_TRUE(grid.Carve(fusion::testing::RenderPlane(kCamera, Rigid3d::Identity(), Eigen::Vector3d::UnitZ(), 1.89),
+                         kCamera, Rigid3d::Identity())
+                  .ok());
+  ASSERT_TRUE(grid.Write(dir_ / "free_space.bin").ok());
+  nlohmann::json parameters = Inputs();
+  parameters["free_space"] = (dir_ / "free_space.bin").string();
+  const absl::StatusOr<StageResult> result = RunStage("map-gaze", Context(parameters));
+  ASSERT_TRUE(result.ok()) << result.status();
+  const nlohmann::json& report = result->summary;
+  EXPECT_EQ(report["status_counts"]["hit"], 0);
+  const int unobserved = report["status_counts"]["unobserved"].get<int>();
+  EXPECT_GT(unobserved, 100);
+  EXPECT_EQ(report["free_space"]["source"], (dir_ / "free_space.bin").string());
+  EXPECT_EQ(report["free_space"]["unobserved_samples"], unobserved);
+  EXPECT_DOUBLE_EQ(report["free_space"]["unobserved_share_of_points"].get<double>(), 1.0);
+  // a3d-eval reads their points; they have no face and so no ROI.
+  const absl::StatusOr<std::vector<GazeHit>> hits = ReadGazeHitsCsv(dir_ / "out" / "gaze_hits.csv");
+  ASSERT_TRUE(hits.ok()) << hits.status();
+  int with_point = 0;
+  for (const GazeHit& hit : *hits) {
+    if (!hit.p_hit_world) continue;
+    ++with_point;
+    EXPECT_NEAR(hit.p_hit_world->z(), 1.85, 0.025);
+    EXPECT_EQ(hit.face_id, -1);
+    EXPECT_EQ(hit.roi_id, -1);
+  }
+  EXPECT_EQ(with_point, unobserved);
+  // The fixations' points are checked the same way.
+  const std::vector<std::vector<std::string>> fixations = Rows(dir_ / "out" / "fixations.csv");
+  ASSERT_FALSE(fixations.empty());
+  EXPECT_NEAR(std::stod(fixations[0][6]), 1.85, 0.025);
+  EXPECT_EQ(fixations[0][7], "-1");
+
+  // check_unobserved=false takes the mesh's hits as they are.
+  parameters["check_unobserved"] = false;
+  fs::remove_all(dir_ / "out");
+  fs::create_directories(dir_ / "out");
+  const absl::StatusOr<StageResult> unchecked = RunStage("map-gaze", Context(parameters));
+  ASSERT_TRUE(unchecked.ok()) << unchecked.status();
+  EXPECT_EQ(unchecked->summary["status_counts"]["hit"], unobserved);
+  EXPECT_TRUE(unchecked->summary["free_space"]["source"].is_null());
+}
+
+TEST_F(MapGazeStageTest, AFreeSpaceFileThatIsNotOneIsNamed) {
+  testing::WriteTextFile(dir_ / "free_space.bin", "not a grid");
+  nlohmann::json parameters = Inputs();
+  parameters["free_space"] = (dir_ / "free_space.bin").string();
+  const absl::Status status = RunStage("map-gaze", Context(parameters)).status();
+  EXPECT_THAT(std::string(status.message()), ::testing::AllOf(HasSubstr("free_space.bin"), HasSubstr("not a free-space grid")));
 }
 
 TEST(MapGazeParameters, DefaultsAreTheFiltersOwnAndValuesAreBounded) {

@@ -124,6 +124,10 @@ std::vector<PipelineTask> MapGazeTasks(const CaptureFolder& capture, const fs::p
     PipelineTask task{"map-gaze", subject, "recording", dir, out_dir / "gaze" / participant};
     task.parameters["mesh"] = fs::absolute(mesh).string();
     task.parameters["trajectory"] = fs::absolute(trajectory).string();
+    // The scan's free space, which fuse-mesh writes beside the mesh (rays through holes).
+    if (const fs::path free_space = out_dir / "mesh" / "free_space.bin"; Exists(free_space)) {
+      task.parameters["free_space"] = fs::absolute(free_space).string();
+    }
     if (!Exists(mesh)) {
       task.skip_reason = "no mesh: fuse-mesh of the scan did not succeed";
     } else if (!Exists(trajectory)) {

@@ -5,6 +5,7 @@
 #include "core/gaze/gaze_mapping.h"
 
 #include "core/camera/camera_testing.h"
+#include "core/fusion/fusion_testing.h"
 
 #include <cmath>
 
@@ -114,6 +115,66 @@ TEST(MapGaze, SamplesThatCannotBeMappedStayInvalidWithTheReason) {
     EXPECT_EQ(hits[i].point_world, Eigen::Vector3d::Zero());
   }
   EXPECT_EQ(GazeHitStatusName(hits[3].status), "no_pose");
+}
+
+// The scan saw the panel reaching to x = 0.6 m; the mesh kept only its part to x = 0.2 (the
+// fusion lost the rest: a hole). The free space carved from the scan's depth ends before
+// the whole panel, and behind it nothing was seen.
+fusion::FreeSpaceGrid FreeSpaceOfTheWholePanel(const Camera& camera) {
+  fusion::FreeSpaceOptions options;
+  options.pixel_stride = 1;
+  fusion::FreeSpaceGrid grid(options);
+  const features::DepthImage depth = fusion::testing::RenderDepth(
+      camera, Rigid3d::Identity(), [](const Eigen::Vector3d& o, const Eigen::Vector3d& d) {
+        const double to_panel = (1.5 - o.z()) / d.z();
+        const Eigen::Vector3d p = o + to_panel * d;
+        if (p.x() >= -0.2 && p.x() <= 0.6 && std::abs(p.y()) <= 0.2) return to_panel;
+        return (3.0 - o.z()) / d.z();
+      });
+  EXPECT_TRUE(grid.Carve(depth, camera, Rigid3d::Identity()).ok());
+  return grid;
+}
+
+TEST(MapGaze, ARayThroughAHoleNearTheMeshStopsWhereTheScanStoppedSeeing) {
+  const std::unique_ptr<RaycastScene> scene = WallWithPanel();
+  const Camera camera = Camera::Pinhole(640, 480, 500, 500, 319.5, 239.5);
+  const fusion::FreeSpaceGrid free_space = FreeSpaceOfTheWholePanel(camera);
+  const auto pixel_at = [](double x_m, double z_m) { return Eigen::Vector2d(319.5 + 500 * x_m / z_m, 239.5); };
+  const std::vector<GazeSample> samples = {
+      Sample(10'000'000, pixel_at(0.0, 1.5)),    // the panel the mesh has
+      Sample(11'000'000, pixel_at(0.3, 1.5)),    // the lost part, 10 cm from the mesh's edge
+      Sample(12'000'000, pixel_at(0.55, 1.5)),   // the lost part, 35 cm from any mesh
+      Sample(13'000'000, pixel_at(1.5, 3.0))};   // past the panel onto the wall the scan saw
+  const std::vector<GazeHit> checked = MapGaze(samples, kStill, camera, *scene, {}, &free_space);
+  const std::vector<GazeHit> unchecked = MapGaze(samples, kStill, camera, *scene, {});
+  ASSERT_EQ(checked.size(), 4u);
+  EXPECT_EQ(checked[0].status, GazeHitStatus::kHit);
+  EXPECT_NEAR(checked[0].point_world.z(), 1.5, 1e-4);
+  // Without the free space the ray goes on to the wall, 1.5 m behind the surface looked at.
+  EXPECT_EQ(unchecked[1].status, GazeHitStatus::kHit);
+  EXPECT_NEAR(unchecked[1].point_world.z(), 3.0, 1e-4);
+  // With it, the point is where the scan stopped seeing free space: the panel less the
+  // carving margin (4 cm), within a cell.
+  EXPECT_EQ(checked[1].status, GazeHitStatus::kUnobserved);
+  EXPECT_TRUE(checked[1].has_point());
+  EXPECT_FALSE(checked[1].hit());
+  EXPECT_EQ(checked[1].face, -1);
+  EXPECT_NEAR(checked[1].point_world.z(), 1.46, 0.025);
+  EXPECT_NEAR(checked[1].distance_m, checked[1].point_world.norm(), 1e-9);
+  EXPECT_EQ(GazeHitStatusName(checked[1].status), "unobserved");
+  // Far from every surface of the mesh the entry could be unobserved air: the hit stays.
+  EXPECT_EQ(checked[2].status, GazeHitStatus::kHit);
+  EXPECT_NEAR(checked[2].point_world.z(), 3.0, 1e-4);
+  // Seen all the way: a hit.
+  EXPECT_EQ(checked[3].status, GazeHitStatus::kHit);
+  EXPECT_NEAR(checked[3].point_world.z(), 3.0, 1e-4);
+  // A tighter edge distance drops the near one too; a looser one takes the far one.
+  GazeMappingOptions tight;
+  tight.unobserved.max_edge_distance_m = 0.05;
+  EXPECT_EQ(MapGaze(samples, kStill, camera, *scene, tight, &free_space)[1].status, GazeHitStatus::kHit);
+  GazeMappingOptions loose;
+  loose.unobserved.max_edge_distance_m = 0.5;
+  EXPECT_EQ(MapGaze(samples, kStill, camera, *scene, loose, &free_space)[2].status, GazeHitStatus::kUnobserved);
 }
 
 }  // namespace

@@ -222,6 +222,8 @@ absl::Status ServiceImpl::ResolveJobInputs(const pb::Job& job, bool required,
     }
     if (mesh) {
       (*inputs)["mesh"] = *mesh;
+      A3D_ASSIGN_OR_RETURN(const std::optional<pb::BlobRef> free_space, FreeSpaceForMesh(study_id, *mesh));
+      if (free_space) (*inputs)["free_space"] = *free_space;
     } else if (required) {
       return absl::FailedPreconditionError(
           scan_id != 0 ? absl::StrCat("no mesh of scan ", scan_id, ": run fuse-mesh on it first")
@@ -229,6 +231,29 @@ absl::Status ServiceImpl::ResolveJobInputs(const pb::Job& job, bool required,
     }
   }
   return absl::OkStatus();
+}
+
+// The scan's free space that goes with a mesh (map-gaze's check of rays through holes): the
+// "free_space" of the fuse-mesh job that wrote the mesh, or, for a mesh project-rois
+// labelled, of the one that wrote the mesh it labelled. None for meshes fused before
+// fuse-mesh wrote free space.
+absl::StatusOr<std::optional<pb::BlobRef>> ServiceImpl::FreeSpaceForMesh(int64_t study_id, const pb::BlobRef& mesh) {
+  std::string fused_sha256 = mesh.sha256();
+  A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> projections, SucceededJobs(study_id, "project-rois"));
+  for (const pb::Job& projection : projections) {
+    const std::optional<pb::BlobRef> labelled = FileOf(projection.outputs(), "mesh_rois");
+    const std::optional<pb::BlobRef> input = FileOf(projection.inputs(), "mesh");
+    if (labelled && input && labelled->sha256() == mesh.sha256()) {
+      fused_sha256 = input->sha256();
+      break;
+    }
+  }
+  A3D_ASSIGN_OR_RETURN(const std::vector<pb::Job> fusions, SucceededJobs(study_id, "fuse-mesh"));
+  for (const pb::Job& fusion : fusions) {
+    const std::optional<pb::BlobRef> fused = FileOf(fusion.outputs(), "mesh");
+    if (fused && fused->sha256() == fused_sha256) return FileOf(fusion.outputs(), "free_space");
+  }
+  return std::optional<pb::BlobRef>();
 }
 
 // ---------------------------------------------------------------------------- ROIs (issue 8)

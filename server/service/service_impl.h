@@ -195,6 +195,7 @@ class ServiceImpl final : public Service {
   absl::StatusOr<ProjectionInputs> ProjectionMeshAndPoses(const pb::Job& job);
   // map-gaze's ROI-labelled mesh: a project-rois dependency's mesh_rois, else that of the model
   // the recording was localized in (or of the scan `scan_id` names, or the study's newest).
+  absl::StatusOr<std::optional<pb::BlobRef>> FreeSpaceForMesh(int64_t study_id, const pb::BlobRef& mesh);
   absl::StatusOr<std::optional<pb::BlobRef>> LabelledMeshForJob(const pb::Job& job, const std::optional<pb::Job>& localization);
   // Fails a queued job that can never run (mu_ held, in a transaction), and its dependents.
   absl::Status FailQueuedJob(const pb::Job& job, const std::string& error);
