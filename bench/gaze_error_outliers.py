@@ -40,7 +40,7 @@ def main():
     beyond = []  # the mapped point is farther from the eye than the true one
     for row in csv.DictReader(open(f"{args.results}/gaze/{args.participant}/gaze_hits.csv")):
         true = gaze_truth.get(int(row["timestamp_ns"]))
-        if row["status"] != "hit" or not true or true["face_id"] in ("", "-1"):
+        if row["status"] not in ("hit", "unobserved") or not true or true["face_id"] in ("", "-1"):
             continue
         hit = rotation @ np.array([float(row[k]) for k in ("point_x_m", "point_y_m", "point_z_m")]) + translation
         true_point = np.array([float(true[k]) for k in ("point_x_m", "point_y_m", "point_z_m")])

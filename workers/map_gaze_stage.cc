@@ -186,10 +186,13 @@ json StatusCounts(const std::vector<gaze::GazeHit>& hits) {
 }
 
 // What the free-space check did: the grid it used, or why there was none.
-json FreeSpaceJson(const Inputs& in, const json& counts) {
+json FreeSpaceJson(const Inputs& in, const MapGazeParameters& parameters, const json& counts) {
   if (!in.free_space) {
     return {{"source", nullptr},
-            {"note", "no free space given (fuse-mesh's free_space.bin): every mesh hit is taken as it is, holes included"}};
+            {"note", parameters.check_unobserved
+                         ? "no free space given (fuse-mesh's free_space.bin): every mesh hit is taken as it is, "
+                           "holes included"
+                         : "check_unobserved is false: every mesh hit is taken as it is, holes included"}};
   }
   const int64_t unobserved = counts["unobserved"].get<int64_t>(), hits = counts["hit"].get<int64_t>();
   return {{"source", in.free_space_input->description},
@@ -199,14 +202,25 @@ json FreeSpaceJson(const Inputs& in, const json& counts) {
           {"unobserved_share_of_points", unobserved + hits > 0 ? static_cast<double>(unobserved) / (unobserved + hits) : 0.0}};
 }
 
-std::vector<std::string> Warnings(const json& counts, size_t samples, size_t poses) {
+// A share of `unobserved` samples above this suggests a free space of another scan or frame
+// (on the simulated shops it is 0-2 %).
+constexpr double kSuspectUnobservedShare = 0.3;
+
+std::vector<std::string> Warnings(const json& counts, const json& free_space, size_t samples, size_t poses) {
   std::vector<std::string> warnings;
   if (poses == 0) {
     warnings.push_back(
         "the trajectory has no poses, so no gaze sample was mapped: did localize-recording localize any frame?");
-  } else if (samples > 0 && counts["hit"].get<int64_t>() == 0) {
+  } else if (samples > 0 && counts["hit"].get<int64_t>() + counts["unobserved"].get<int64_t>() == 0) {
     warnings.push_back(
         "no gaze sample hit the mesh: are the mesh and the trajectory in the same frame (the same model)?");
+  }
+  if (free_space.contains("unobserved_share_of_points") &&
+      free_space["unobserved_share_of_points"].get<double>() > kSuspectUnobservedShare) {
+    warnings.push_back(absl::StrFormat(
+        "%.0f %% of the mapped samples reached the mesh through space the scan never observed: is the free space "
+        "from the scan and poses this mesh was fused with?",
+        100 * free_space["unobserved_share_of_points"].get<double>()));
   }
   return warnings;
 }
@@ -303,6 +317,7 @@ absl::StatusOr<StageResult> RunMapGaze(const StageContext& context) {
   A3D_RETURN_IF_ERROR(WriteSaliencyValues(saliency, context.output_dir / "saliency_values.csv"));
 
   const json counts = StatusCounts(hits);
+  const json free_space = FreeSpaceJson(in, parameters, counts);
   const int64_t hit_count = counts["hit"].get<int64_t>();
   const int64_t valid = static_cast<int64_t>(hits.size()) - counts["invalid_sample"].get<int64_t>();
   const double saliency_max = saliency.empty() ? 0.0 : *std::max_element(saliency.begin(), saliency.end());
@@ -321,8 +336,8 @@ absl::StatusOr<StageResult> RunMapGaze(const StageContext& context) {
       {"mesh",
        {{"source", in.mesh_input.description}, {"vertices", in.mesh.vertices.size()}, {"faces", in.mesh.faces.size()}}},
       {"trajectory", {{"source", in.trajectory_input.description}, {"poses", in.trajectory.size()}}},
-      {"free_space", FreeSpaceJson(in, counts)},
-      {"warnings", Warnings(counts, hits.size(), in.trajectory.size())},
+      {"free_space", free_space},
+      {"warnings", Warnings(counts, free_space, hits.size(), in.trajectory.size())},
       {"timings_s",
        {{"read", read_s},
         {"map", map_s},

@@ -254,6 +254,9 @@ TEST_F(MapGazeStageTest, WithTheScansFreeSpaceRaysThroughUnobservedSpaceStopWher
   EXPECT_EQ(report["free_space"]["source"], (dir_ / "free_space.bin").string());
   EXPECT_EQ(report["free_space"]["unobserved_samples"], unobserved);
   EXPECT_DOUBLE_EQ(report["free_space"]["unobserved_share_of_points"].get<double>(), 1.0);
+  // All of them: that is what a free space of another scan would give, and it is said.
+  ASSERT_EQ(report["warnings"].size(), 1u) << report["warnings"].dump();
+  EXPECT_THAT(report["warnings"][0].get<std::string>(), HasSubstr("100 % of the mapped samples"));
   // a3d-eval reads their points; they have no face and so no ROI.
   const absl::StatusOr<std::vector<GazeHit>> hits = ReadGazeHitsCsv(dir_ / "out" / "gaze_hits.csv");
   ASSERT_TRUE(hits.ok()) << hits.status();
@@ -280,6 +283,8 @@ TEST_F(MapGazeStageTest, WithTheScansFreeSpaceRaysThroughUnobservedSpaceStopWher
   ASSERT_TRUE(unchecked.ok()) << unchecked.status();
   EXPECT_EQ(unchecked->summary["status_counts"]["hit"], unobserved);
   EXPECT_TRUE(unchecked->summary["free_space"]["source"].is_null());
+  EXPECT_THAT(unchecked->summary["free_space"]["note"].get<std::string>(), HasSubstr("check_unobserved is false"));
+  EXPECT_TRUE(unchecked->summary["warnings"].empty());
 }
 
 TEST_F(MapGazeStageTest, AFreeSpaceFileThatIsNotOneIsNamed) {

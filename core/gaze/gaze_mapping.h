@@ -65,8 +65,9 @@ std::vector<GazeHit> MapGaze(const std::vector<GazeSample>& samples, const std::
                              const fusion::FreeSpaceGrid* free_space = nullptr);
 
 // The surface a ray from `origin` along the unit `direction` meets: the mesh's hit, or, with
-// `free_space`, where unobserved space begins when the hit lies behind it (then `*face` is
-// -1 and `*unobserved` true). nullopt when the mesh has nothing within max_distance_m.
+// `free_space`, where unobserved space begins when the hit lies behind a hole (then `face`
+// is -1 and `unobserved` true). nullopt when the mesh has nothing within max_distance_m.
+// MapGaze casts every sample's ray with it, map-gaze each fixation's mean ray.
 struct SurfacePoint {
   double distance_m = 0;
   int face = -1;
