@@ -22,18 +22,14 @@
 #include "core/scan/association.h"
 #include "core/scan/scan_reader.h"
 #include "core/scan/tum_format.h"
+#include "bench/bench_stats.h"
 
 namespace {
 
 using json = nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0;
-  std::sort(values.begin(), values.end());
-  const size_t n = values.size();
-  return n % 2 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
-}
+using ::a3d::bench::Median;
 
 int Fail(const absl::Status& status) {
   std::cerr << "free_space_bench: " << status << "\n";

@@ -14,17 +14,14 @@
 #include "core/roi/roi_definitions.h"
 #include "core/roi/roi_detection.h"
 #include "core/scan/scan_reader.h"
+#include "bench/bench_stats.h"
 
 namespace {
 
 using Clock = std::chrono::steady_clock;
 double SecondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  return v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
-}
+using ::a3d::bench::Median;
 
 }  // namespace
 

@@ -37,17 +37,13 @@
 #include "core/scan/tum_format.h"
 #include "core/slam/model_builder.h"
 #include "core/util/logging.h"
+#include "bench/bench_stats.h"
 
 namespace {
 
 using json = nlohmann::json;
 
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0;
-  std::sort(values.begin(), values.end());
-  const size_t n = values.size();
-  return n % 2 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
-}
+using ::a3d::bench::Median;
 
 // Errors of the relative motion between consecutive estimated frames against the reference.
 json ConsecutiveRelativeErrors(const std::vector<a3d::AssociatedPose>& associated) {
