@@ -426,7 +426,7 @@ absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const json& p) {
           "frame_max_features", "mesh", "trajectory", "propagate", "max_pose_gap_ms", "min_placement_frames",
           "plane_inlier_m", "merge_fraction", "conflict_support_ratio", "occlusion_tolerance_m", "min_outline_area_px",
           "min_visible_share", "duplicate_iou", "min_inliers_placed", "confirm_by_appearance", "appearance_min_ncc",
-          "appearance_margin", "appearance_min_area_px", "scan_id"}));
+          "appearance_margin", "appearance_min_area_px", "scan_id", "contrast_threshold", "reference_size_px"}));
   DetectRoisParameters out;
   roi::RoiDetectorOptions& o = out.detector;
   A3D_ASSIGN_OR_RETURN(out.definitions, StringParameter(p, "definitions", ""));
@@ -446,6 +446,8 @@ absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const json& p) {
   A3D_ASSIGN_OR_RETURN(o.require_temporal_support,
                        BoolParameter(p, "require_temporal_support", o.require_temporal_support));
   A3D_ASSIGN_OR_RETURN(o.frame_max_features, IntParameterIn(p, "frame_max_features", o.frame_max_features, 10, 100000));
+  A3D_ASSIGN_OR_RETURN(o.contrast_threshold, DoubleParameterIn(p, "contrast_threshold", o.contrast_threshold, 0.001, 0.5));
+  A3D_ASSIGN_OR_RETURN(o.reference_size_px, IntParameterIn(p, "reference_size_px", o.reference_size_px, 64, 4096));
   A3D_RETURN_IF_ERROR(o.Validate());
   A3D_ASSIGN_OR_RETURN(out.mesh, StringParameter(p, "mesh", ""));
   A3D_ASSIGN_OR_RETURN(out.trajectory, StringParameter(p, "trajectory", ""));
