@@ -59,6 +59,19 @@ absl::StatusOr<PoseSource> FindPoses(const StageContext& context, const FuseMesh
       "trajectory) or give --param trajectory=FILE (TUM)");
 }
 
+// The free-space carve's parameters; its depth range is the fusion's.
+absl::Status ReadFreeSpaceParameters(const json& parameters, FuseMeshParameters* out) {
+  fusion::FreeSpaceOptions& free = out->free_space_options;
+  A3D_ASSIGN_OR_RETURN(out->free_space, BoolParameter(parameters, "free_space", out->free_space));
+  A3D_ASSIGN_OR_RETURN(free.cell_size_m, DoubleParameterIn(parameters, "free_space_cell_m", free.cell_size_m, 0.005, 0.5));
+  A3D_ASSIGN_OR_RETURN(free.pixel_stride, IntParameterIn(parameters, "free_space_pixel_stride", free.pixel_stride, 1, 64));
+  A3D_ASSIGN_OR_RETURN(out->free_space_frame_stride,
+                       IntParameterIn(parameters, "free_space_frame_stride", out->free_space_frame_stride, 1, 1000));
+  free.min_depth_m = out->tsdf.min_depth_m;
+  free.max_depth_m = out->tsdf.max_depth_m;
+  return absl::OkStatus();
+}
+
 json FreeSpaceJson(const FuseMeshParameters& parameters, const fusion::FreeSpaceGrid& grid) {
   if (!parameters.free_space) return {{"written", false}};
   return {{"written", true},
@@ -97,23 +110,7 @@ absl::StatusOr<FuseMeshParameters> FuseMeshParametersFrom(const json& parameters
   out.frame_stride = static_cast<int>(stride);
   out.tsdf.threads = static_cast<int>(threads);
   A3D_ASSIGN_OR_RETURN(out.trajectory, StringParameter(parameters, "trajectory", ""));
-  A3D_ASSIGN_OR_RETURN(out.free_space, BoolParameter(parameters, "free_space", out.free_space));
-  fusion::FreeSpaceOptions& free = out.free_space_options;
-  A3D_ASSIGN_OR_RETURN(free.cell_size_m, DoubleParameter(parameters, "free_space_cell_m", free.cell_size_m));
-  A3D_ASSIGN_OR_RETURN(const int64_t pixel_stride, IntParameter(parameters, "free_space_pixel_stride", free.pixel_stride));
-  if (free.cell_size_m < 0.005 || free.cell_size_m > 0.5) {
-    return absl::InvalidArgumentError("parameter 'free_space_cell_m' must be in [0.005, 0.5] m");
-  }
-  if (pixel_stride < 1 || pixel_stride > 64) return absl::InvalidArgumentError("parameter 'free_space_pixel_stride' must be in [1, 64]");
-  free.pixel_stride = static_cast<int>(pixel_stride);
-  A3D_ASSIGN_OR_RETURN(const int64_t free_frame_stride,
-                       IntParameter(parameters, "free_space_frame_stride", out.free_space_frame_stride));
-  if (free_frame_stride < 1 || free_frame_stride > 1000) {
-    return absl::InvalidArgumentError("parameter 'free_space_frame_stride' must be in [1, 1000]");
-  }
-  out.free_space_frame_stride = static_cast<int>(free_frame_stride);
-  free.min_depth_m = out.tsdf.min_depth_m;
-  free.max_depth_m = out.tsdf.max_depth_m;
+  A3D_RETURN_IF_ERROR(ReadFreeSpaceParameters(parameters, &out));
   return out;
 }
 
