@@ -95,6 +95,7 @@ TEST_F(JobInputsTest, AChainSubmittedAtOnceGetsEachInputWhenLeased) {
   ASSERT_EQ(leased->job().id().value(), map.id().value());
   EXPECT_EQ(leased->job().inputs().at("mesh").sha256(), mesh.sha256());
   EXPECT_EQ(leased->job().inputs().at("trajectory").sha256(), camera_trajectory.sha256());
+  EXPECT_FALSE(leased->job().inputs().count("free_space")) << "the fuse-mesh job wrote none";
 
   // Submitted now, everything exists: the inputs are filled at once.
   const pb::Job again = Submit("map-gaze", 0, recording);
@@ -119,20 +120,23 @@ TEST_F(JobInputsTest, MapGazeTakesTheMeshOfTheModelTheRecordingWasLocalizedIn) {
   EXPECT_EQ(localize_lease->job().inputs().at("model").sha256(), model_a.sha256());
   const pb::BlobRef localized = Blob("# localized in a\n");
   Succeed(*localize_lease, {{"trajectory", localized}});
-  const pb::BlobRef mesh_a = Blob("mesh a");
+  const pb::BlobRef mesh_a = Blob("mesh a"), free_space_a = Blob("free space a");
   Submit("fuse-mesh", scan_a, 0);
-  Succeed(*Lease(), {{"mesh", mesh_a}});
+  Succeed(*Lease(), {{"mesh", mesh_a}, {"free_space", free_space_a}});
   // Scan b gets a model and a mesh later: newer, but another frame.
   Submit("build-model", scan_b, 0);
   Succeed(*Lease(), {{"model", model_b}, {"trajectory", trajectory_b}});
   Submit("fuse-mesh", scan_b, 0);
-  Succeed(*Lease(), {{"mesh", Blob("mesh b")}});
+  Succeed(*Lease(), {{"mesh", Blob("mesh b")}, {"free_space", Blob("free space b")}});
 
   Submit("map-gaze", 0, recording, {localize.id().value()});
   const auto map = Lease();
   ASSERT_TRUE(map.has_value());
   EXPECT_EQ(map->job().inputs().at("mesh").sha256(), mesh_a.sha256());
   EXPECT_EQ(map->job().inputs().at("trajectory").sha256(), localized.sha256());
+  // The free space of the fuse-mesh job that wrote that mesh, not the newest one.
+  ASSERT_TRUE(map->job().inputs().count("free_space"));
+  EXPECT_EQ(map->job().inputs().at("free_space").sha256(), free_space_a.sha256());
 }
 
 TEST_F(JobInputsTest, WithoutAModelTheJobFailsAtLeaseSayingWhatToRunAndItsDependentsFailToo) {
