@@ -12,15 +12,20 @@
 // little short of the surface it measured (`surface_margin_m`, so a surface's own cell and
 // its noise stay unobserved). Everything else is unobserved: occupied or never seen.
 // Stored sparsely in blocks of 16^3 cells, so memory follows the scanned volume (a 20 x 8 m
-// shop: about 10 MB), not its bounding box.
+// shop: 5-8 MB), not its bounding box.
 //
 // A gaze ray is then checked against it (ThroughUnobserved): after the ray has been in free
-// space, a stretch of unobserved cells longer than `min_hole_m` before the mesh hit means
-// the ray went through a hole; the surface the participant looked at can be no nearer than
-// where that stretch begins, and no farther than the scan's knowledge allows, so that is the
-// estimate. The stretch that ends at the hit itself is the surface's uncarved skin and is
-// accepted while its depth, measured along the surface normal, is within `skin_m` (a ray
-// grazing a floor travels far through a thin skin).
+// space, a stretch of unobserved cells longer than `min_hole_m` before the mesh hit, which
+// begins near the mesh (the caller's test: a hole lies in a surface, while air the scan never
+// looked through is farther from everything), means the ray went through a hole. The
+// surface the participant looked at can be no nearer than where that stretch begins, so
+// that is the estimate. The stretch that ends at the hit itself is the surface's uncarved
+// skin and is accepted while its depth, measured along the surface normal, is within
+// `skin_m` (a ray grazing a floor travels far through a thin skin). Why by hand: OctoMap
+// (Debian's liboctomap-dev) keeps free / occupied / unknown too, as log-odds occupancy in an
+// octree with sensor-model updates; this check needs one bit per cell ("some ray passed
+// here"), which a voxel walk (Amanatides & Woo) and a hash map of bit blocks give in about
+// 60 lines, at 33 ms per frame. OctoMap's speed on these scans was not measured.
 //
 // Frames: the grid is in the world frame of the poses (metres). Cell (i, j, k) covers
 // [i, i + 1) * cell_size_m on x, and so on.
