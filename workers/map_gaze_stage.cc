@@ -185,6 +185,20 @@ json StatusCounts(const std::vector<gaze::GazeHit>& hits) {
   return counts;
 }
 
+// The share of the mesh's vertices (every n-th, up to 10,000) that lie in free cells. Rays
+// grazing a surface carve the 2 cm cells it passes through, so a free space of the mesh's
+// own scan and poses holds many of them (0.38 on `small`, 0.69 on `paper`); one of another
+// frame almost none (0.015 for `paper`'s truth frame against its model's).
+double MeshShareInFreeSpace(const TriangleMesh& mesh, const fusion::FreeSpaceGrid& grid) {
+  if (mesh.vertices.empty()) return 0;
+  const size_t step = std::max<size_t>(1, mesh.vertices.size() / 10000);
+  int64_t sampled = 0, in_free = 0;
+  for (size_t i = 0; i < mesh.vertices.size(); i += step, ++sampled) {
+    if (grid.IsFreeAt(mesh.vertices[i].cast<double>())) ++in_free;
+  }
+  return static_cast<double>(in_free) / static_cast<double>(sampled);
+}
+
 // What the free-space check did: the grid it used, or why there was none.
 json FreeSpaceJson(const Inputs& in, const MapGazeParameters& parameters, const json& counts) {
   if (!in.free_space) {
@@ -198,13 +212,16 @@ json FreeSpaceJson(const Inputs& in, const MapGazeParameters& parameters, const 
   return {{"source", in.free_space_input->description},
           {"cell_size_m", in.free_space->cell_size_m()},
           {"free_cells", in.free_space->free_cells()},
+          {"mesh_vertices_in_free_cells", MeshShareInFreeSpace(in.mesh, *in.free_space)},
           {"unobserved_samples", unobserved},
           {"unobserved_share_of_points", unobserved + hits > 0 ? static_cast<double>(unobserved) / (unobserved + hits) : 0.0}};
 }
 
-// A share of `unobserved` samples above this suggests a free space of another scan or frame
-// (on the simulated shops it is 0-2 %).
+// A share of `unobserved` samples above this, or of the mesh's vertices in free cells below
+// that, suggests a free space of another scan or frame (on the simulated shops: 0-2 % and
+// 38-69 %).
 constexpr double kSuspectUnobservedShare = 0.3;
+constexpr double kSuspectMeshInFreeShare = 0.1;
 
 std::vector<std::string> Warnings(const json& counts, const json& free_space, size_t samples, size_t poses) {
   std::vector<std::string> warnings;
@@ -221,6 +238,13 @@ std::vector<std::string> Warnings(const json& counts, const json& free_space, si
         "%.0f %% of the mapped samples reached the mesh through space the scan never observed: is the free space "
         "from the scan and poses this mesh was fused with?",
         100 * free_space["unobserved_share_of_points"].get<double>()));
+  }
+  if (free_space.contains("mesh_vertices_in_free_cells") &&
+      free_space["mesh_vertices_in_free_cells"].get<double>() < kSuspectMeshInFreeShare) {
+    warnings.push_back(absl::StrFormat(
+        "the free space barely meets the mesh (%.1f %% of its vertices in free cells, 38-69 %% when they belong "
+        "together): is it from the scan and poses this mesh was fused with?",
+        100 * free_space["mesh_vertices_in_free_cells"].get<double>()));
   }
   return warnings;
 }

@@ -254,9 +254,11 @@ TEST_F(MapGazeStageTest, WithTheScansFreeSpaceRaysThroughUnobservedSpaceStopWher
   EXPECT_EQ(report["free_space"]["source"], (dir_ / "free_space.bin").string());
   EXPECT_EQ(report["free_space"]["unobserved_samples"], unobserved);
   EXPECT_DOUBLE_EQ(report["free_space"]["unobserved_share_of_points"].get<double>(), 1.0);
-  // All of them: that is what a free space of another scan would give, and it is said.
-  ASSERT_EQ(report["warnings"].size(), 1u) << report["warnings"].dump();
+  // All of them, and the grid meets none of the wall: what a free space of another scan would
+  // give, and both are said.
+  ASSERT_EQ(report["warnings"].size(), 2u) << report["warnings"].dump();
   EXPECT_THAT(report["warnings"][0].get<std::string>(), HasSubstr("100 % of the mapped samples"));
+  EXPECT_THAT(report["warnings"][1].get<std::string>(), HasSubstr("the free space barely meets the mesh"));
   // a3d-eval reads their points; they have no face and so no ROI.
   const absl::StatusOr<std::vector<GazeHit>> hits = ReadGazeHitsCsv(dir_ / "out" / "gaze_hits.csv");
   ASSERT_TRUE(hits.ok()) << hits.status();
@@ -285,6 +287,29 @@ TEST_F(MapGazeStageTest, WithTheScansFreeSpaceRaysThroughUnobservedSpaceStopWher
   EXPECT_TRUE(unchecked->summary["free_space"]["source"].is_null());
   EXPECT_THAT(unchecked->summary["free_space"]["note"].get<std::string>(), HasSubstr("check_unobserved is false"));
   EXPECT_TRUE(unchecked->summary["warnings"].empty());
+}
+
+// The scan saw the wall itself (carved to 1.96 m) and from the side, grazing it, so the
+// wall's cells are free: the grid belongs to the mesh, every hit stands and nothing is said.
+TEST_F(MapGazeStageTest, AFreeSpaceOfTheMeshsOwnScanKeepsTheHitsItSaw) {
+  fusion::FreeSpaceOptions options;
+  options.pixel_stride = 1;
+  fusion::FreeSpaceGrid grid(options);
+  ASSERT_TRUE(grid.Carve(fusion::testing::RenderPlane(kCamera, Rigid3d::Identity(), Eigen::Vector3d::UnitZ(), kWallZ),
+                         kCamera, Rigid3d::Identity())
+                  .ok());
+  // From the side, 1 cm behind the wall: rays along it to a plane 1 m beyond its edge.
+  const Rigid3d side = fusion::testing::LookAt({-2, 0, kWallZ + 0.01}, {0, 0, kWallZ + 0.01});
+  ASSERT_TRUE(grid.Carve(fusion::testing::RenderPlane(kCamera, side, Eigen::Vector3d::UnitX(), 2.0), kCamera, side).ok());
+  ASSERT_TRUE(grid.Write(dir_ / "free_space.bin").ok());
+  nlohmann::json parameters = Inputs();
+  parameters["free_space"] = (dir_ / "free_space.bin").string();
+  const absl::StatusOr<StageResult> result = RunStage("map-gaze", Context(parameters));
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ(result->summary["status_counts"]["unobserved"], 0);
+  EXPECT_GT(result->summary["status_counts"]["hit"].get<int>(), 100);
+  EXPECT_GT(result->summary["free_space"]["mesh_vertices_in_free_cells"].get<double>(), 0.1);
+  EXPECT_TRUE(result->summary["warnings"].empty()) << result->summary["warnings"].dump();
 }
 
 TEST_F(MapGazeStageTest, AFreeSpaceFileThatIsNotOneIsNamed) {
