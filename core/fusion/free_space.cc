@@ -1,11 +1,11 @@
 #include "core/fusion/free_space.h"
 
 #include <cmath>
-#include <cstring>
 #include <limits>
 #include <string>
 
 #include "absl/strings/str_cat.h"
+#include "core/util/byte_buffer.h"
 #include "core/util/file_io.h"
 #include "core/util/status.h"
 
@@ -14,7 +14,6 @@ namespace {
 
 constexpr char kMagic[8] = {'A', '3', 'D', 'F', 'R', 'E', 'E', '1'};
 constexpr uint32_t kVersion = 1;
-constexpr int kCellsPerBlock = FreeSpaceGrid::kBlockCells * FreeSpaceGrid::kBlockCells * FreeSpaceGrid::kBlockCells;
 
 // Block coordinates packed 21 bits each (offset so negative ones fit): +-1M blocks per axis.
 constexpr int64_t kKeyOffset = int64_t{1} << 20;
@@ -76,19 +75,6 @@ void TraverseCells(const Eigen::Vector3d& from, const Eigen::Vector3d& to, Visit
     cell[axis] += step[axis];
     t_max[axis] += t_delta[axis];
   }
-}
-
-template <typename T>
-void AppendBytes(std::string* out, const T& value) {
-  out->append(reinterpret_cast<const char*>(&value), sizeof(T));
-}
-
-template <typename T>
-bool ReadBytes(const std::string& in, size_t* offset, T* value) {
-  if (in.size() < *offset + sizeof(T)) return false;
-  std::memcpy(value, in.data() + *offset, sizeof(T));
-  *offset += sizeof(T);
-  return true;
 }
 
 }  // namespace
@@ -221,17 +207,17 @@ std::optional<double> FreeSpaceGrid::ThroughUnobserved(const Eigen::Vector3d& or
 }
 
 absl::Status FreeSpaceGrid::Write(const std::filesystem::path& path) const {
-  std::string bytes(kMagic, sizeof(kMagic));
-  AppendBytes(&bytes, kVersion);
-  AppendBytes(&bytes, options_.cell_size_m);
-  AppendBytes(&bytes, options_.surface_margin_m);
-  AppendBytes(&bytes, static_cast<uint64_t>(blocks_.size()));
-  bytes.reserve(bytes.size() + blocks_.size() * (sizeof(uint64_t) + sizeof(Block)));
+  ByteWriter writer;
+  writer.Text(std::string_view(kMagic, sizeof(kMagic)));
+  writer.U32(kVersion);
+  writer.F64(options_.cell_size_m);
+  writer.F64(options_.surface_margin_m);
+  writer.U64(blocks_.size());
   for (const auto& [key, block] : blocks_) {
-    AppendBytes(&bytes, key);
-    bytes.append(reinterpret_cast<const char*>(block.data()), sizeof(Block));
+    writer.U64(key);
+    for (uint64_t word : block) writer.U64(word);
   }
-  return WriteFileAtomically(path, bytes);
+  return WriteFileAtomically(path, writer.Take());
 }
 
 absl::StatusOr<FreeSpaceGrid> FreeSpaceGrid::Read(const std::filesystem::path& path) {
@@ -239,31 +225,27 @@ absl::StatusOr<FreeSpaceGrid> FreeSpaceGrid::Read(const std::filesystem::path& p
   const auto bad = [&](const std::string& what) {
     return absl::InvalidArgumentError(absl::StrCat(path.string(), ": not a free-space grid (", what, ")"));
   };
-  if (bytes.size() < sizeof(kMagic) || std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) != 0) return bad("wrong magic");
-  size_t offset = sizeof(kMagic);
-  uint32_t version = 0;
+  ByteReader reader(bytes);
+  if (reader.Text(sizeof(kMagic)) != std::string_view(kMagic, sizeof(kMagic))) return bad("wrong magic");
+  const uint32_t version = reader.U32();
   FreeSpaceOptions options;
-  uint64_t count = 0;
-  if (!ReadBytes(bytes, &offset, &version) || !ReadBytes(bytes, &offset, &options.cell_size_m) ||
-      !ReadBytes(bytes, &offset, &options.surface_margin_m) || !ReadBytes(bytes, &offset, &count)) {
-    return bad("header cut short");
-  }
+  options.cell_size_m = reader.F64();
+  options.surface_margin_m = reader.F64();
+  const uint64_t count = reader.U64();
+  if (reader.failed()) return bad("header cut short");
   if (version != kVersion) return bad(absl::StrCat("version ", version, ", this build reads ", kVersion));
   if (!options.Validate().ok()) return bad(absl::StrCat("cell size ", options.cell_size_m, " m"));
-  const size_t record = sizeof(uint64_t) + sizeof(Block);
-  if ((bytes.size() - offset) != count * record) {
-    return bad(absl::StrCat(count, " blocks announced, ", bytes.size() - offset, " bytes of ", count * record, " there"));
+  constexpr size_t kRecordBytes = sizeof(uint64_t) + sizeof(Block);
+  if (reader.remaining() != count * kRecordBytes) {
+    return bad(absl::StrCat(count, " blocks announced, ", reader.remaining(), " bytes of ", count * kRecordBytes,
+                            " there"));
   }
   FreeSpaceGrid grid(options);
   grid.blocks_.reserve(count);
   for (uint64_t i = 0; i < count; ++i) {
-    uint64_t key = 0;
-    ReadBytes(bytes, &offset, &key);
-    Block& block = grid.blocks_[key];
-    std::memcpy(block.data(), bytes.data() + offset, sizeof(Block));
-    offset += sizeof(Block);
+    Block& block = grid.blocks_[reader.U64()];
+    for (uint64_t& word : block) word = reader.U64();
   }
-  static_assert(kCellsPerBlock % 64 == 0);
   return grid;
 }
 
