@@ -127,6 +127,21 @@ struct AppearanceCheck {
   size_t first_confirmed = 0;     // index of the first confirmed one in the placements
 };
 
+// What the front search did (report.json "propagation" "front_search").
+struct FrontSearch {
+  bool ran = false;
+  std::string why_not;
+  roi::FrontProposalStats proposal_stats;
+  int64_t proposals = 0;
+  int64_t at_a_taken_place = 0;  // a placement is already there
+  int64_t with_views = 0;        // proposals seen in a view large enough to compare
+  int64_t matched = 0;           // showing one reference clearly
+  int64_t overlapping = 0;       // matched, but overlapping a better match
+  int64_t found = 0;             // joined the placements
+  size_t first_found = 0;        // index of the first one in the placements
+  double seconds = 0;
+};
+
 // What the propagation did (report.json "propagation").
 struct Propagation {
   bool ran = false;
@@ -138,6 +153,7 @@ struct Propagation {
   int64_t outlines = 0;     // polygons added
   int64_t duplicates = 0;   // outlines left out: a detection of the ROI covers them
   AppearanceCheck appearance;
+  FrontSearch front_search;
   double seconds = 0;
 };
 
@@ -285,6 +301,146 @@ absl::StatusOr<AppearanceCheck> ConfirmByAppearance(const StageContext& context,
   return out;
 }
 
+roi::RoiPlacement PlacementOfFront(const roi::FrontProposal& front, int roi_id, int part, double score) {
+  roi::RoiPlacement p;
+  p.roi_id = roi_id;
+  p.part = part;
+  p.corners_world = front.Corners();
+  p.score = score;
+  return p;
+}
+
+// The share of the smaller of two fronts of one plane that they have in common.
+double FrontOverlap(const roi::FrontProposal& a, const roi::FrontProposal& b) {
+  if (a.plane != b.plane) return 0;
+  const double w = std::min(a.right_m, b.right_m) - std::max(a.left_m, b.left_m);
+  const double h = std::min(a.top_m, b.top_m) - std::max(a.bottom_m, b.bottom_m);
+  if (w <= 0 || h <= 0) return 0;
+  const double smaller = std::min((a.right_m - a.left_m) * (a.top_m - a.bottom_m), (b.right_m - b.left_m) * (b.top_m - b.bottom_m));
+  return w * h / smaller;
+}
+
+// One proposal's view: the frame and the front's visible outline there.
+struct ProposalView {
+  size_t frame = 0;
+  double area_px = 0;
+  std::vector<Eigen::Vector2d> outline_px;
+};
+
+// Per proposal, its front_views largest visible outlines of at least appearance_min_area_px.
+absl::StatusOr<std::vector<std::vector<ProposalView>>> LargestViews(
+    const StageContext& context, const DetectRoisParameters& parameters, const FrameSource& source,
+    const std::vector<std::optional<Rigid3d>>& poses, const roi::RoiPlacementFinder& finder,
+    const std::vector<roi::RoiPlacement>& fronts) {
+  std::vector<std::vector<ProposalView>> views(fronts.size());
+  for (size_t i = 0; i < source.frames.size(); ++i) {
+    if (i % 50 == 0) A3D_RETURN_IF_ERROR(context.progress.CheckCancelled("detect-rois"));
+    if (!poses[i]) continue;
+    for (roi::PlacementOutline& outline : finder.Outlines(source.camera, *poses[i], fronts)) {
+      const double area = PolygonArea(outline.polygon_px);
+      if (area < parameters.appearance_min_area_px) continue;
+      std::vector<ProposalView>& list = views[outline.placement];
+      list.push_back({i, area, std::move(outline.polygon_px)});
+      std::sort(list.begin(), list.end(), [](const ProposalView& a, const ProposalView& b) { return a.area_px > b.area_px; });
+      if (static_cast<int>(list.size()) > parameters.front_views) list.pop_back();
+    }
+  }
+  return views;
+}
+
+// The package fronts the mesh proposes, away from the placements, matched against every
+// reference (DetectRoisParameters::search_fronts); those that show one clearly join the
+// placements.
+absl::StatusOr<FrontSearch> SearchFronts(const StageContext& context, const DetectRoisParameters& parameters,
+                                         const TriangleMesh& mesh, const fs::path& scan_root, const FrameSource& source,
+                                         const std::vector<TimedPose>& trajectory, const roi::RoiPlacementFinder& finder,
+                                         const std::vector<roi::RoiReference>& references,
+                                         std::vector<roi::RoiPlacement>* placements) {
+  FrontSearch out;
+  const auto start = StageClock::now();
+  std::vector<std::optional<Rigid3d>> poses(source.frames.size());
+  std::vector<Rigid3d> known;
+  for (size_t i = 0; i < source.frames.size(); ++i) {
+    poses[i] = WorldFromFrame(source, trajectory, i, parameters.max_pose_gap_ns);
+    if (poses[i]) known.push_back(*poses[i]);
+  }
+  const Eigen::Vector3d up = roi::MeanCameraUp(known);
+  if (known.empty() || up.norm() == 0) {
+    out.why_not = "no frame has a pose, so the scan's up direction is unknown";
+    return out;
+  }
+  out.ran = true;
+  A3D_ASSIGN_OR_RETURN(const std::vector<roi::FrontProposal> all,
+                       roi::ProposeFronts(mesh, up, parameters.front_proposals, &out.proposal_stats));
+  out.proposals = static_cast<int64_t>(all.size());
+  std::vector<roi::FrontProposal> proposals;
+  std::vector<roi::RoiPlacement> fronts;  // the proposals as placements, for their outlines
+  for (const roi::FrontProposal& p : all) {
+    const roi::RoiPlacement front = PlacementOfFront(p, 0, 0, 0);
+    if (std::any_of(placements->begin(), placements->end(),
+                    [&](const roi::RoiPlacement& q) { return roi::AtOnePlace(q, front); })) {
+      ++out.at_a_taken_place;
+      continue;
+    }
+    proposals.push_back(p);
+    fronts.push_back(front);
+  }
+  A3D_ASSIGN_OR_RETURN(const std::vector<std::vector<ProposalView>> views,
+                       LargestViews(context, parameters, source, poses, finder, fronts));
+  std::map<size_t, features::GrayImage> frames;  // only the frames some proposal is compared in
+  for (const std::vector<ProposalView>& list : views) {
+    for (const ProposalView& v : list) frames.emplace(v.frame, features::GrayImage());
+  }
+  for (auto& [i, grey] : frames) {
+    A3D_ASSIGN_OR_RETURN(grey, features::ReadGrayImage(scan_root / source.frames[i].path));
+  }
+  std::vector<features::GrayImage> greys;
+  std::vector<int> roi_of_reference;
+  for (const roi::RoiReference& r : references) {
+    greys.push_back(roi::GreyOf(r.image));
+    roi_of_reference.push_back(r.roi_id);
+  }
+  std::vector<std::pair<size_t, roi::FrontMatch>> matches;
+  for (size_t k = 0; k < proposals.size(); ++k) {
+    if (k % 20 == 0) {
+      A3D_RETURN_IF_ERROR(context.progress.CheckCancelled("detect-rois"));
+      context.progress.Report(0.955 + 0.02 * static_cast<double>(k) / proposals.size(),
+                              absl::StrCat("matching the mesh's package fronts: ", k + 1, " of ", proposals.size()));
+    }
+    if (views[k].empty()) continue;
+    ++out.with_views;
+    std::vector<roi::FrontView> front_views;
+    for (const ProposalView& v : views[k]) front_views.push_back({&frames.at(v.frame), &source.camera, *poses[v.frame], v.outline_px});
+    roi::FrontMatch match = roi::MatchFront(proposals[k], front_views, greys, roi_of_reference, parameters.front_match);
+    if (match.reference < 0) continue;
+    ++out.matched;
+    matches.push_back({k, std::move(match)});
+  }
+  // The best match first; one overlapping it (a piece of the same package, a neighbour
+  // with it) is left out.
+  std::stable_sort(matches.begin(), matches.end(), [](const auto& a, const auto& b) { return a.second.ncc > b.second.ncc; });
+  std::vector<const roi::FrontMatch*> kept;
+  out.first_found = placements->size();
+  for (const auto& [k, match] : matches) {
+    const bool overlapping = std::any_of(kept.begin(), kept.end(), [&](const roi::FrontMatch* m) {
+      return FrontOverlap(m->front, match.front) > 0.3;
+    });
+    const roi::RoiReference& reference = references[match.reference];
+    const roi::RoiPlacement placement = PlacementOfFront(match.front, reference.roi_id, reference.part, match.ncc);
+    const bool taken = std::any_of(placements->begin(), placements->begin() + out.first_found,
+                                   [&](const roi::RoiPlacement& q) { return roi::AtOnePlace(q, placement); });
+    if (overlapping || taken) {
+      ++out.overlapping;
+      continue;
+    }
+    kept.push_back(&match);
+    placements->push_back(placement);
+    ++out.found;
+  }
+  out.seconds = SecondsSince(start);
+  return out;
+}
+
 // Lifts the kept detections onto the mesh, makes the placements and adds their outlines to
 // every frame with a pose (docs/rois.md, "Propagation").
 absl::StatusOr<Propagation> Propagate(const StageContext& context, const DetectRoisParameters& parameters,
@@ -324,6 +480,11 @@ absl::StatusOr<Propagation> Propagate(const StageContext& context, const DetectR
     context.progress.Report(0.95, "checking the placements detected in one frame in the others");
     A3D_ASSIGN_OR_RETURN(out.appearance, ConfirmByAppearance(context, parameters, scan_root, source, trajectory, *finder,
                                                              references, &out.placements));
+  }
+  if (parameters.search_fronts) {
+    context.progress.Report(0.955, "searching the mesh's package fronts for the references not yet placed");
+    A3D_ASSIGN_OR_RETURN(out.front_search, SearchFronts(context, parameters, mesh, scan_root, source, trajectory,
+                                                        *finder, references, &out.placements));
   }
 
   std::map<int64_t, std::vector<const KeptDetection*>> detections_by_frame;
@@ -368,12 +529,29 @@ json PlacementsJson(const Propagation& propagation) {
     const roi::RoiPlacement& p = placements[i];
     json corners = json::array();
     for (const Eigen::Vector3d& c : p.corners_world) corners.push_back({c.x(), c.y(), c.z()});
-    const bool by_appearance = propagation.appearance.confirmed > 0 && i >= propagation.appearance.first_confirmed;
+    const bool by_front_search = propagation.front_search.found > 0 && i >= propagation.front_search.first_found;
+    const bool by_appearance =
+        !by_front_search && propagation.appearance.confirmed > 0 && i >= propagation.appearance.first_confirmed;
     list.push_back({{"placement", i}, {"roi_id", p.roi_id}, {"part", p.part}, {"corners_m", corners},
                     {"frames", p.frames}, {"detections", p.detections}, {"score", p.score},
-                    {"confirmed_by_appearance", by_appearance}});
+                    {"confirmed_by_appearance", by_appearance}, {"found_by_front_search", by_front_search}});
   }
   return {{"placements", list}};
+}
+
+json FrontSearchJson(const FrontSearch& f) {
+  if (!f.ran) return {{"ran", false}, {"why_not", f.why_not.empty() ? "parameter search_fronts=false" : f.why_not}};
+  return {{"ran", true},
+          {"planes", f.proposal_stats.planes},
+          {"regions", f.proposal_stats.regions},
+          {"pieces", f.proposal_stats.pieces},
+          {"proposals", f.proposals},
+          {"at_a_taken_place", f.at_a_taken_place},
+          {"with_views", f.with_views},
+          {"matched", f.matched},
+          {"overlapping", f.overlapping},
+          {"found", f.found},
+          {"seconds", f.seconds}};
 }
 
 json PropagationJson(const Propagation& p) {
@@ -397,6 +575,7 @@ json PropagationJson(const Propagation& p) {
             {"views_compared", p.appearance.views_compared},
             {"confirmed", p.appearance.confirmed},
             {"at_a_taken_place", p.appearance.at_a_taken_place}}},
+          {"front_search", FrontSearchJson(p.front_search)},
           {"seconds", p.seconds}};
 }
 
@@ -426,7 +605,8 @@ absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const json& p) {
           "frame_max_features", "mesh", "trajectory", "propagate", "max_pose_gap_ms", "min_placement_frames",
           "plane_inlier_m", "merge_fraction", "conflict_support_ratio", "occlusion_tolerance_m", "min_outline_area_px",
           "min_visible_share", "duplicate_iou", "min_inliers_placed", "confirm_by_appearance", "appearance_min_ncc",
-          "appearance_margin", "appearance_min_area_px", "scan_id", "contrast_threshold", "reference_size_px"}));
+          "appearance_margin", "appearance_min_area_px", "scan_id", "contrast_threshold", "reference_size_px",
+          "search_fronts", "front_views", "front_min_ncc", "front_margin", "front_top_step_m", "front_max_pieces_joined"}));
   DetectRoisParameters out;
   roi::RoiDetectorOptions& o = out.detector;
   A3D_ASSIGN_OR_RETURN(out.definitions, StringParameter(p, "definitions", ""));
@@ -473,6 +653,15 @@ absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const json& p) {
   A3D_ASSIGN_OR_RETURN(out.appearance_margin, DoubleParameterIn(p, "appearance_margin", out.appearance_margin, 0, 2));
   A3D_ASSIGN_OR_RETURN(out.appearance_min_area_px,
                        DoubleParameterIn(p, "appearance_min_area_px", out.appearance_min_area_px, 0, 1e9));
+  A3D_ASSIGN_OR_RETURN(out.search_fronts, BoolParameter(p, "search_fronts", out.search_fronts));
+  A3D_ASSIGN_OR_RETURN(out.front_views, IntParameterIn(p, "front_views", out.front_views, 1, 1000));
+  A3D_ASSIGN_OR_RETURN(out.front_match.min_ncc, DoubleParameterIn(p, "front_min_ncc", out.front_match.min_ncc, -1, 1));
+  A3D_ASSIGN_OR_RETURN(out.front_match.margin, DoubleParameterIn(p, "front_margin", out.front_match.margin, 0, 2));
+  A3D_ASSIGN_OR_RETURN(out.front_proposals.top_step_m,
+                       DoubleParameterIn(p, "front_top_step_m", out.front_proposals.top_step_m, 0.001, 1));
+  A3D_ASSIGN_OR_RETURN(out.front_proposals.max_pieces_joined,
+                       IntParameterIn(p, "front_max_pieces_joined", out.front_proposals.max_pieces_joined, 1, 20));
+  A3D_RETURN_IF_ERROR(out.front_proposals.Validate());
   return out;
 }
 

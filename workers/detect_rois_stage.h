@@ -30,6 +30,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/roi/roi_detection.h"
+#include "core/roi/front_proposals.h"
 #include "core/roi/roi_placement.h"
 #include "workers/stage.h"
 
@@ -61,6 +62,14 @@ struct DetectRoisParameters {
   double appearance_min_ncc = 0.6;
   double appearance_margin = 0.1;
   double appearance_min_area_px = 800;
+  // The front search (core/roi/front_proposals.h): the package fronts the mesh proposes,
+  // away from every placement, are matched against every reference in their front_views
+  // largest views (each at least appearance_min_area_px); a front that shows one reference
+  // clearly (front_match) becomes a placement.
+  bool search_fronts = true;
+  int front_views = 4;
+  roi::FrontProposalOptions front_proposals;
+  roi::FrontMatchOptions front_match;
 };
 
 absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const nlohmann::json& parameters);

@@ -27,12 +27,13 @@ a3d_test(NAME roi_projection_test
 
 # ROI placements (issue 8, docs/rois.md "Propagation"): detections lifted onto the mesh as 3D
 # quads, merged across frames, and their visible outlines in every frame with a pose; the
-# appearance check that confirms a placement detected in one frame in the others.
+# appearance check that confirms a placement detected in one frame in the others; the package
+# fronts the mesh proposes and the reference each shows (the front search).
 a3d_module(NAME roi_placement
-  SOURCES roi_placement.cc placement_appearance.cc
-  PUBLIC_DEPS a3d_raycast a3d_mesh a3d_camera a3d_features a3d_geometry a3d_util Eigen3::Eigen
+  SOURCES roi_placement.cc placement_appearance.cc front_proposals.cc
+  PUBLIC_DEPS a3d_raycast a3d_mesh a3d_camera a3d_features a3d_geometry a3d_util absl::flat_hash_map Eigen3::Eigen
   PRIVATE_DEPS opencv_core opencv_imgproc)
 
 a3d_test(NAME roi_placement_test
-  SOURCES roi_placement_test.cc placement_appearance_test.cc
+  SOURCES roi_placement_test.cc placement_appearance_test.cc front_proposals_test.cc
   DEPS a3d_roi_placement opencv_core opencv_imgproc)

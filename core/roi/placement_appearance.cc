@@ -12,6 +12,21 @@ cv::Mat View(const features::GrayImage& image) {
   return cv::Mat(image.height, image.width, CV_8UC1, const_cast<uint8_t*>(image.pixels.data()));
 }
 
+// The image minus its Gaussian-weighted mean over the mask's pixels (normalized convolution,
+// so what lies outside the mask does not leak in), as floats.
+cv::Mat HighPassInside(const cv::Mat& image, const cv::Mat& mask, double sigma_px) {
+  cv::Mat values, weights, mean_values, mean_weights;
+  image.convertTo(values, CV_32F);
+  mask.convertTo(weights, CV_32F, 1.0 / 255);
+  values = values.mul(weights);
+  cv::GaussianBlur(values, mean_values, cv::Size(0, 0), sigma_px);
+  cv::GaussianBlur(weights, mean_weights, cv::Size(0, 0), sigma_px);
+  cv::Mat local_mean = mean_values / cv::max(mean_weights, 1e-6);
+  cv::Mat out;
+  image.convertTo(out, CV_32F);
+  return out - local_mean;
+}
+
 }  // namespace
 
 features::GrayImage GreyOf(const features::RgbImage& image) {
@@ -53,7 +68,8 @@ std::optional<Eigen::Matrix3d> FrameFromReference(const Camera& camera, const Ri
 
 std::optional<double> ReferenceCorrelation(const features::GrayImage& frame, const features::GrayImage& reference,
                                            const Eigen::Matrix3d& frame_from_reference,
-                                           const std::vector<Eigen::Vector2d>& polygon_px, int min_pixels) {
+                                           const std::vector<Eigen::Vector2d>& polygon_px, int min_pixels,
+                                           double high_pass_sigma_px) {
   if (polygon_px.size() < 3 || frame.pixels.empty() || reference.pixels.empty()) return std::nullopt;
   // The polygon's bounding box in the frame, clipped: only that window is warped.
   double min_x = 1e18, min_y = 1e18, max_x = -1e18, max_y = -1e18;
@@ -87,23 +103,35 @@ std::optional<double> ReferenceCorrelation(const features::GrayImage& frame, con
   cv::warpPerspective(cv::Mat(reference.height, reference.width, CV_8UC1, cv::Scalar(255)), coverage, shift * h,
                       window.size(), cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
   cv::bitwise_and(mask, coverage, mask);
-  const cv::Mat frame_window = View(frame)(window);
+  cv::Mat frame_window = View(frame)(window);
+  if (high_pass_sigma_px > 0) {
+    warped = HighPassInside(warped, mask, high_pass_sigma_px);
+    frame_window = HighPassInside(frame_window, mask, high_pass_sigma_px);
+  }
   double sum_a = 0, sum_b = 0, sum_aa = 0, sum_bb = 0, sum_ab = 0;
   int n = 0;
-  for (int v = 0; v < window.height; ++v) {
-    const uint8_t* m = mask.ptr<uint8_t>(v);
-    const uint8_t* a = warped.ptr<uint8_t>(v);
-    const uint8_t* b = frame_window.ptr<uint8_t>(v);
-    for (int u = 0; u < window.width; ++u) {
-      if (!m[u]) continue;
-      const double x = a[u], y = b[u];
-      sum_a += x;
-      sum_b += y;
-      sum_aa += x * x;
-      sum_bb += y * y;
-      sum_ab += x * y;
-      ++n;
+  auto accumulate = [&](auto pixel_type) {
+    using Pixel = decltype(pixel_type);
+    for (int v = 0; v < window.height; ++v) {
+      const uint8_t* m = mask.ptr<uint8_t>(v);
+      const Pixel* a = warped.ptr<Pixel>(v);
+      const Pixel* b = frame_window.ptr<Pixel>(v);
+      for (int u = 0; u < window.width; ++u) {
+        if (!m[u]) continue;
+        const double x = a[u], y = b[u];
+        sum_a += x;
+        sum_b += y;
+        sum_aa += x * x;
+        sum_bb += y * y;
+        sum_ab += x * y;
+        ++n;
+      }
     }
+  };
+  if (high_pass_sigma_px > 0) {
+    accumulate(float());
+  } else {
+    accumulate(uint8_t());
   }
   if (n < min_pixels) return std::nullopt;
   const double var_a = sum_aa - sum_a * sum_a / n, var_b = sum_bb - sum_b * sum_b / n;

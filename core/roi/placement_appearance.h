@@ -38,9 +38,13 @@ features::GrayImage GreyOf(const features::RgbImage& image);
 // The normalized cross-correlation, in [-1, 1], between the grey `reference` warped into the
 // frame by frame_from_reference and the grey `frame`, over the frame pixels inside the convex
 // `polygon_px`. nullopt when fewer than min_pixels pixels are inside, or either side is flat
-// there (no texture to compare).
+// there (no texture to compare). With high_pass_sigma_px > 0 both sides first lose their
+// Gaussian-weighted mean over the polygon at that scale: what is correlated is the texture,
+// not a brightness gradient across the polygon (which a reference bright at the top and
+// dark below shares with the shadowed top of many a shelf).
 std::optional<double> ReferenceCorrelation(const features::GrayImage& frame, const features::GrayImage& reference,
                                            const Eigen::Matrix3d& frame_from_reference,
-                                           const std::vector<Eigen::Vector2d>& polygon_px, int min_pixels = 400);
+                                           const std::vector<Eigen::Vector2d>& polygon_px, int min_pixels = 400,
+                                           double high_pass_sigma_px = 0);
 
 }  // namespace a3d::roi
