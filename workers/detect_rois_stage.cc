@@ -140,7 +140,28 @@ struct FrontSearch {
   int64_t found = 0;             // joined the placements
   size_t first_found = 0;        // index of the first one in the placements
   double seconds = 0;
+  std::string csv;               // fronts.csv: every proposal and what became of it
 };
+
+constexpr const char* kFrontsHeader =
+    "proposal,plane,centre_x,centre_y,centre_z,width_m,height_m,views,best_roi_id,best_part,ncc,runner_up_roi_id,"
+    "runner_up_ncc,outcome\n";
+
+void AddFrontRow(FrontSearch* out, size_t index, const roi::FrontProposal& front, const roi::FrontMatch* match,
+                 const std::vector<roi::RoiReference>& references, const std::string& outcome) {
+  const std::array<Eigen::Vector3d, 4> corners = front.Corners();
+  const Eigen::Vector3d centre = (corners[0] + corners[2]) / 2;
+  std::string best = ",,,,";
+  if (match && match->best >= 0) {
+    const roi::RoiReference& b = references[match->best];
+    best = absl::StrFormat("%d,%d,%.4f,%s,%s", b.roi_id, b.part, match->ncc,
+                           match->runner_up >= 0 ? absl::StrCat(references[match->runner_up].roi_id) : "",
+                           match->runner_up >= 0 ? absl::StrFormat("%.4f", match->runner_up_ncc) : "");
+  }
+  absl::StrAppend(&out->csv, absl::StrFormat("%d,%d,%.4f,%.4f,%.4f,%.4f,%.4f,%d,%s,%s\n", index, front.plane, centre.x(),
+                                             centre.y(), centre.z(), front.right_m - front.left_m,
+                                             front.top_m - front.bottom_m, match ? match->views : 0, best, outcome));
+}
 
 // What the propagation did (report.json "propagation").
 struct Propagation {
@@ -373,32 +394,38 @@ absl::StatusOr<FrontSearch> SearchFronts(const StageContext& context, const Dete
   A3D_ASSIGN_OR_RETURN(const std::vector<roi::FrontProposal> all,
                        roi::ProposeFronts(mesh, up, parameters.front_proposals, &out.proposal_stats));
   out.proposals = static_cast<int64_t>(all.size());
+  out.csv = kFrontsHeader;
   std::vector<roi::FrontProposal> proposals;
+  std::vector<size_t> proposal_index;     // into `all`
   std::vector<roi::RoiPlacement> fronts;  // the proposals as placements, for their outlines
-  for (const roi::FrontProposal& p : all) {
-    const roi::RoiPlacement front = PlacementOfFront(p, 0, 0, 0);
+  for (size_t k = 0; k < all.size(); ++k) {
+    const roi::RoiPlacement front = PlacementOfFront(all[k], 0, 0, 0);
     if (std::any_of(placements->begin(), placements->end(),
                     [&](const roi::RoiPlacement& q) { return roi::AtOnePlace(q, front); })) {
       ++out.at_a_taken_place;
+      AddFrontRow(&out, k, all[k], nullptr, references, "at_a_taken_place");
       continue;
     }
-    proposals.push_back(p);
+    proposals.push_back(all[k]);
+    proposal_index.push_back(k);
     fronts.push_back(front);
   }
   A3D_ASSIGN_OR_RETURN(const std::vector<std::vector<ProposalView>> views,
                        LargestViews(context, parameters, source, poses, finder, fronts));
-  std::map<size_t, features::GrayImage> frames;  // only the frames some proposal is compared in
+  // Only the frames some proposal is compared in, in colour (the look-alike contest) and grey.
+  std::map<size_t, std::pair<features::RgbImage, features::GrayImage>> frames;
   for (const std::vector<ProposalView>& list : views) {
-    for (const ProposalView& v : list) frames.emplace(v.frame, features::GrayImage());
+    for (const ProposalView& v : list) frames.emplace(v.frame, std::pair<features::RgbImage, features::GrayImage>());
   }
-  for (auto& [i, grey] : frames) {
-    A3D_ASSIGN_OR_RETURN(grey, features::ReadGrayImage(scan_root / source.frames[i].path));
+  for (auto& [i, images] : frames) {
+    A3D_ASSIGN_OR_RETURN(images.first, features::ReadRgbImage(scan_root / source.frames[i].path));
+    images.second = roi::GreyOf(images.first);
   }
-  std::vector<features::GrayImage> greys;
-  std::vector<int> roi_of_reference;
+  roi::FrontReferences front_references;
   for (const roi::RoiReference& r : references) {
-    greys.push_back(roi::GreyOf(r.image));
-    roi_of_reference.push_back(r.roi_id);
+    front_references.grey.push_back(roi::GreyOf(r.image));
+    front_references.rgb.push_back(&r.image);
+    front_references.roi_id.push_back(r.roi_id);
   }
   std::vector<std::pair<size_t, roi::FrontMatch>> matches;
   for (size_t k = 0; k < proposals.size(); ++k) {
@@ -407,12 +434,21 @@ absl::StatusOr<FrontSearch> SearchFronts(const StageContext& context, const Dete
       context.progress.Report(0.955 + 0.02 * static_cast<double>(k) / proposals.size(),
                               absl::StrCat("matching the mesh's package fronts: ", k + 1, " of ", proposals.size()));
     }
-    if (views[k].empty()) continue;
+    if (views[k].empty()) {
+      AddFrontRow(&out, proposal_index[k], proposals[k], nullptr, references, "no_view");
+      continue;
+    }
     ++out.with_views;
     std::vector<roi::FrontView> front_views;
-    for (const ProposalView& v : views[k]) front_views.push_back({&frames.at(v.frame), &source.camera, *poses[v.frame], v.outline_px});
-    roi::FrontMatch match = roi::MatchFront(proposals[k], front_views, greys, roi_of_reference, parameters.front_match);
-    if (match.reference < 0) continue;
+    for (const ProposalView& v : views[k]) {
+      const auto& [rgb, grey] = frames.at(v.frame);
+      front_views.push_back({&grey, &rgb, &source.camera, *poses[v.frame], v.outline_px});
+    }
+    roi::FrontMatch match = roi::MatchFront(proposals[k], front_views, front_references, parameters.front_match);
+    if (match.reference < 0) {
+      AddFrontRow(&out, proposal_index[k], proposals[k], &match, references, "no_match");
+      continue;
+    }
     ++out.matched;
     matches.push_back({k, std::move(match)});
   }
@@ -429,6 +465,7 @@ absl::StatusOr<FrontSearch> SearchFronts(const StageContext& context, const Dete
     const roi::RoiPlacement placement = PlacementOfFront(match.front, reference.roi_id, reference.part, match.ncc);
     const bool taken = std::any_of(placements->begin(), placements->begin() + out.first_found,
                                    [&](const roi::RoiPlacement& q) { return roi::AtOnePlace(q, placement); });
+    AddFrontRow(&out, proposal_index[k], match.front, &match, references, overlapping || taken ? "overlapping" : "placed");
     if (overlapping || taken) {
       ++out.overlapping;
       continue;
@@ -747,6 +784,8 @@ absl::StatusOr<StageResult> RunDetectRois(const StageContext& context) {
     A3D_RETURN_IF_ERROR(
         WriteFileAtomically(context.output_dir / "placements.json", PlacementsJson(propagation).dump(2) + "\n"));
   }
+  if (propagation.front_search.ran)
+    A3D_RETURN_IF_ERROR(WriteFileAtomically(context.output_dir / "fronts.csv", propagation.front_search.csv));
   json per_roi = json::object();
   for (const auto& [id, counts] : tables.per_roi) per_roi[std::to_string(id)] = counts;
   json warnings = json::array();
@@ -783,6 +822,7 @@ absl::StatusOr<StageResult> RunDetectRois(const StageContext& context) {
                                     propagation.placements.size(), warnings.empty() ? "" : absl::StrCat("; ", warnings.size(), " warning(s), see report.json"));
   result.outputs = {{"detections", "detections.csv"}, {"rejected", "rejected.csv"}, {"summary", "report.json"}};
   if (propagation.ran) result.outputs.push_back({"placements", "placements.json"});
+  if (propagation.front_search.ran) result.outputs.push_back({"fronts", "fronts.csv"});
   return result;
 }
 

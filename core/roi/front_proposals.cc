@@ -428,11 +428,126 @@ double RefineEdges(const std::vector<FrontView>& views, const features::GrayImag
   return ncc;
 }
 
+bool LookAlikes(const features::GrayImage& a, const features::GrayImage& b) {
+  return a.width == b.width && a.height == b.height;
+}
+
+cv::Mat CvRgb(const features::RgbImage& image) {
+  return cv::Mat(image.height, image.width, CV_8UC3, const_cast<uint8_t*>(image.rgb.data()));
+}
+
+// The colour errors of two look-alikes (same size) where the front puts them, summed over
+// the views on the pixels where they differ, each after its own gain and offset for the
+// light; nullopt when fewer than min_differing_pixels such pixels are in view.
+std::optional<std::pair<double, double>> ContestErrors(const FrontProposal& front, const std::vector<FrontView>& views,
+                                                       const features::RgbImage& a, const features::RgbImage& b,
+                                                       const FrontMatchOptions& o) {
+  constexpr int kDifferingLevels = 60;  // summed over RGB
+  const cv::Mat ref_a = CvRgb(a), ref_b = CvRgb(b);
+  double error_a = 0, error_b = 0;
+  int64_t differing = 0;
+  for (const FrontView& view : views) {
+    if (!view.frame_rgb) continue;
+    const std::optional<Eigen::Matrix3d> h =
+        FrameFromReference(*view.camera, view.world_from_camera, front.Corners(), a.width, a.height);
+    if (!h) continue;
+    cv::Mat frame_from_reference(3, 3, CV_64F);
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) frame_from_reference.at<double>(r, c) = (*h)(r, c);
+    }
+    cv::Mat warped;
+    cv::warpPerspective(CvRgb(*view.frame_rgb), warped, frame_from_reference, ref_a.size(),
+                        cv::INTER_AREA | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT);
+    // The visible outline, in the reference.
+    const Eigen::Matrix3d reference_from_frame = h->inverse();
+    std::vector<cv::Point> outline;
+    for (const Eigen::Vector2d& p : view.outline_px) {
+      const Eigen::Vector3d q = reference_from_frame * p.homogeneous();
+      if (!(q.z() > 0)) continue;
+      outline.emplace_back(static_cast<int>(std::lround(q.x() / q.z())), static_cast<int>(std::lround(q.y() / q.z())));
+    }
+    if (outline.size() < 3) continue;
+    cv::Mat mask = cv::Mat::zeros(ref_a.size(), CV_8UC1);
+    cv::fillConvexPoly(mask, outline, cv::Scalar(255));
+    auto fit = [&](const cv::Mat& ref, double* gain, double* offset) {
+      double n = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
+      for (int y = 0; y < ref.rows; ++y) {
+        const uint8_t* m = mask.ptr<uint8_t>(y);
+        const cv::Vec3b* pr = ref.ptr<cv::Vec3b>(y);
+        const cv::Vec3b* pw = warped.ptr<cv::Vec3b>(y);
+        for (int x = 0; x < ref.cols; ++x) {
+          if (!m[x]) continue;
+          for (int c = 0; c < 3; ++c) {
+            n += 1;
+            sx += pr[x][c];
+            sy += pw[x][c];
+            sxx += pr[x][c] * pr[x][c];
+            sxy += pr[x][c] * pw[x][c];
+          }
+        }
+      }
+      const double var = sxx - sx * sx / std::max(n, 1.0);
+      *gain = var > 1e-9 ? (sxy - sx * sy / n) / var : 1.0;
+      *offset = n > 0 ? (sy - *gain * sx) / n : 0.0;
+    };
+    double gain_a, offset_a, gain_b, offset_b;
+    fit(ref_a, &gain_a, &offset_a);
+    fit(ref_b, &gain_b, &offset_b);
+    for (int y = 0; y < ref_a.rows; ++y) {
+      const uint8_t* m = mask.ptr<uint8_t>(y);
+      const cv::Vec3b* pa = ref_a.ptr<cv::Vec3b>(y);
+      const cv::Vec3b* pb = ref_b.ptr<cv::Vec3b>(y);
+      const cv::Vec3b* pw = warped.ptr<cv::Vec3b>(y);
+      for (int x = 0; x < ref_a.cols; ++x) {
+        if (!m[x]) continue;
+        int difference = 0;
+        for (int c = 0; c < 3; ++c) difference += std::abs(pa[x][c] - pb[x][c]);
+        if (difference < kDifferingLevels) continue;
+        ++differing;
+        for (int c = 0; c < 3; ++c) {
+          error_a += std::abs(gain_a * pa[x][c] + offset_a - pw[x][c]);
+          error_b += std::abs(gain_b * pb[x][c] + offset_b - pw[x][c]);
+        }
+      }
+    }
+  }
+  if (differing < o.min_differing_pixels) return std::nullopt;
+  return std::make_pair(error_a, error_b);
+}
+
+// The winner of a contest between `best` and its look-alikes (same size, other ROIs) whose
+// correlation is within the margin of it, on the best one's front; -1 when one does not
+// beat another clearly, or what differs is not in view.
+int LookAlikeContest(size_t best, const std::vector<double>& ncc, const std::vector<FrontView>& views,
+                     const FrontReferences& references, const FrontProposal& front, const FrontMatchOptions& o,
+                     std::vector<bool>* contested) {
+  size_t champion = best;
+  for (size_t r = 0; r < references.grey.size(); ++r) {
+    if (r == best || references.roi_id[r] == references.roi_id[best] ||
+        !LookAlikes(references.grey[r], references.grey[best]) || ncc[r] < ncc[best] - o.margin) {
+      continue;
+    }
+    (*contested)[r] = (*contested)[best] = true;
+    if (!references.rgb[champion] || !references.rgb[r]) return -1;
+    const std::optional<std::pair<double, double>> errors =
+        ContestErrors(front, views, *references.rgb[champion], *references.rgb[r], o);
+    if (!errors) return -1;
+    const auto [own, other] = *errors;
+    if (other < (1 - o.lookalike_min_relative_margin) * own) {
+      champion = r;
+    } else if (!(own < (1 - o.lookalike_min_relative_margin) * other)) {
+      return -1;
+    }
+  }
+  return static_cast<int>(champion);
+}
+
 }  // namespace
 
 FrontMatch MatchFront(const FrontProposal& proposal, const std::vector<FrontView>& views,
-                      const std::vector<features::GrayImage>& references, const std::vector<int>& roi_of_reference,
-                      const FrontMatchOptions& options) {
+                      const FrontReferences& refs, const FrontMatchOptions& options) {
+  const std::vector<features::GrayImage>& references = refs.grey;
+  const std::vector<int>& roi_of_reference = refs.roi_id;
   FrontMatch out;
   out.front = proposal;
   // Ranked and refined by the plain correlation, which a centimetre off still finds; decided
@@ -458,14 +573,23 @@ FrontMatch MatchFront(const FrontProposal& proposal, const std::vector<FrontView
     const std::optional<double> value = MeanCorrelation(fronts[r], views, references[r], options, true, nullptr);
     if (value) ncc[r] = *value;
   }
-  const size_t best = static_cast<size_t>(std::max_element(ncc.begin(), ncc.end()) - ncc.begin());
+  size_t best = static_cast<size_t>(std::max_element(ncc.begin(), ncc.end()) - ncc.begin());
   if (references.empty() || ncc[best] < -1) return out;
+  out.best = static_cast<int>(best);
+  out.ncc = ncc[best];
+  // Look-alikes tie on the whole front: they are told apart where they differ.
+  std::vector<bool> contested(references.size(), false);
+  const int champion = LookAlikeContest(best, ncc, views, refs, fronts[best], options, &contested);
+  if (champion < 0) return out;
+  if (static_cast<size_t>(champion) != best) fronts[champion] = fronts[best];
+  best = static_cast<size_t>(champion);
+  out.best = champion;
+  out.ncc = ncc[best];
   for (size_t r = 0; r < references.size(); ++r) {
-    if (roi_of_reference[r] == roi_of_reference[best] || ncc[r] <= out.runner_up_ncc) continue;
+    if (roi_of_reference[r] == roi_of_reference[best] || contested[r] || ncc[r] <= out.runner_up_ncc) continue;
     out.runner_up = static_cast<int>(r);
     out.runner_up_ncc = ncc[r];
   }
-  out.ncc = ncc[best];
   if (ncc[best] < options.min_ncc || ncc[best] - out.runner_up_ncc < options.margin) return out;
   out.reference = static_cast<int>(best);
   out.front = fronts[best];

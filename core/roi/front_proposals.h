@@ -85,9 +85,19 @@ Eigen::Vector3d MeanCameraUp(const std::vector<Rigid3d>& world_from_cameras);
 // outline in it (RoiPlacementFinder::Outlines).
 struct FrontView {
   const features::GrayImage* frame = nullptr;
+  const features::RgbImage* frame_rgb = nullptr;  // the same frame in colour, for the look-alike contest
   const Camera* camera = nullptr;
   Rigid3d world_from_camera;
   std::vector<Eigen::Vector2d> outline_px;
+};
+
+// The references to match: grey for the correlation, colour for the look-alike contest (a
+// variant may differ from its original in hue alone), and each one's ROI id (a part of the
+// same ROI is no rival).
+struct FrontReferences {
+  std::vector<features::GrayImage> grey;
+  std::vector<const features::RgbImage*> rgb;
+  std::vector<int> roi_id;
 };
 
 struct FrontMatchOptions {
@@ -102,11 +112,19 @@ struct FrontMatchOptions {
   int refine_references = 3;     // that many, the best first (by the plain correlation)
   double refine_step_m = 0.01;  // then half of it
   int refine_max_steps = 6;      // moves by a step, per step size
+  // Look-alikes (references of one size, other ROIs) within the margin of the best are
+  // compared on the pixels where they differ in colour (by 60 levels summed over RGB, at
+  // least min_differing_pixels of them in view), each after one gain and offset for the
+  // light: the winner's error must be this share below the other's (as roi_detection.h's
+  // contest).
+  double lookalike_min_relative_margin = 0.1;
+  int min_differing_pixels = 50;
   double refine_max_shift_m = 0.02;  // an edge moves at most this far from the mesh's
 };
 
 struct FrontMatch {
   int reference = -1;         // index into the references; -1: none
+  int best = -1;              // the best reference, accepted or not
   double ncc = 0;             // its mean correlation of the texture, after refinement
   int runner_up = -1;         // the best reference of another ROI
   double runner_up_ncc = -1;
@@ -116,11 +134,9 @@ struct FrontMatch {
 };
 
 // The reference the proposal's front shows, or reference -1 when none reaches min_ncc with
-// the margin. `roi_of_reference[r]` is reference r's ROI id (a part of the same ROI is no
-// rival). A reference's image is put onto the whole front (stretched as a package's print
-// is), top to top.
+// the margin, or a look-alike contest is undecided. A reference's image is put onto the
+// whole front (stretched as a package's print is), top to top.
 FrontMatch MatchFront(const FrontProposal& proposal, const std::vector<FrontView>& views,
-                      const std::vector<features::GrayImage>& references, const std::vector<int>& roi_of_reference,
-                      const FrontMatchOptions& options);
+                      const FrontReferences& references, const FrontMatchOptions& options);
 
 }  // namespace a3d::roi

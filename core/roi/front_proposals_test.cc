@@ -115,25 +115,48 @@ features::GrayImage Texture(int width, int height, uint32_t seed) {
   return out;
 }
 
-// A look-alike: `base` with its right half replaced.
-features::GrayImage Variant(const features::GrayImage& base, uint32_t seed) {
-  features::GrayImage out = base;
-  const features::GrayImage other = Texture(base.width, base.height, seed);
-  for (int y = 0; y < base.height; ++y) {
-    for (int x = base.width / 2; x < base.width; ++x) out.pixels[y * base.width + x] = other.pixels[y * base.width + x];
+// Three independent blurred channels, seeded.
+features::RgbImage ColourTexture(int width, int height, uint32_t seed) {
+  features::RgbImage out{width, height, std::vector<uint8_t>(static_cast<size_t>(width) * height * 3)};
+  for (int c = 0; c < 3; ++c) {
+    const features::GrayImage channel = Texture(width, height, seed * 3 + c);
+    for (size_t i = 0; i < channel.pixels.size(); ++i) out.rgb[i * 3 + c] = channel.pixels[i];
   }
+  return out;
+}
+
+// A look-alike: `base` with the part right of `from_x` and below `from_y` replaced.
+features::RgbImage Variant(const features::RgbImage& base, uint32_t seed, int from_x, int from_y = 0) {
+  features::RgbImage out = base;
+  const features::RgbImage other = ColourTexture(base.width, base.height, seed);
+  for (int y = from_y; y < base.height; ++y) {
+    for (int x = from_x; x < base.width; ++x) {
+      for (int c = 0; c < 3; ++c) out.rgb[(y * base.width + x) * 3 + c] = other.rgb[(y * base.width + x) * 3 + c];
+    }
+  }
+  return out;
+}
+
+FrontReferences References(const std::vector<features::RgbImage>& images, const std::vector<int>& roi_ids) {
+  FrontReferences out;
+  for (const features::RgbImage& image : images) {
+    out.grey.push_back(GreyOf(image));
+    out.rgb.push_back(&image);
+  }
+  out.roi_id = roi_ids;
   return out;
 }
 
 struct View {
   Camera camera = Camera::Pinhole(640, 480, 500, 500, 319.5, 239.5);
   Rigid3d world_from_camera;
+  features::RgbImage frame_rgb;
   features::GrayImage frame;
 };
 
 // A camera 0.8 m in front of the front, 25 deg to its side, looking at its centre; the
 // frame shows `reference` on the front's true rectangle.
-View ViewOf(const FrontProposal& truth, const features::GrayImage& reference) {
+View ViewOf(const FrontProposal& truth, const features::RgbImage& reference) {
   View v;
   const std::array<Eigen::Vector3d, 4> corners = truth.Corners();
   const Eigen::Vector3d centre = (corners[0] + corners[2]) / 2;
@@ -148,16 +171,15 @@ View ViewOf(const FrontProposal& truth, const features::GrayImage& reference) {
   v.world_from_camera = Rigid3d(Eigen::Quaterniond(r), eye);
   const Eigen::Matrix3d h =
       *FrameFromReference(v.camera, v.world_from_camera, corners, reference.width, reference.height);
-  cv::Mat frame(480, 640, CV_8UC1, cv::Scalar(90));
+  cv::Mat frame(480, 640, CV_8UC3, cv::Scalar(90, 90, 90));
   cv::Mat hm(3, 3, CV_64F);
   for (int i = 0; i < 3; ++i) {
     for (int j = 0; j < 3; ++j) hm.at<double>(i, j) = h(i, j);
   }
-  cv::warpPerspective(cv::Mat(reference.height, reference.width, CV_8UC1, const_cast<uint8_t*>(reference.pixels.data())),
+  cv::warpPerspective(cv::Mat(reference.height, reference.width, CV_8UC3, const_cast<uint8_t*>(reference.rgb.data())),
                       frame, hm, frame.size(), cv::INTER_LINEAR, cv::BORDER_TRANSPARENT);
-  v.frame.width = 640;
-  v.frame.height = 480;
-  v.frame.pixels.assign(frame.data, frame.data + frame.total());
+  v.frame_rgb = {640, 480, std::vector<uint8_t>(frame.data, frame.data + frame.total() * 3)};
+  v.frame = GreyOf(v.frame_rgb);
   return v;
 }
 
@@ -180,17 +202,21 @@ FrontProposal TrueFront() {
   return p;
 }
 
+std::vector<FrontView> ViewsOf(const View& v, const FrontProposal& front) {
+  return {{&v.frame, &v.frame_rgb, &v.camera, v.world_from_camera, Outline(v, front)}};
+}
+
 TEST(MatchFront, AFrontShowsTheReferencePrintedOnItEvenWithItsEdgesACentimetreOff) {
-  const std::vector<features::GrayImage> references = {Texture(200, 300, 1), Texture(200, 300, 2), Texture(300, 200, 3)};
-  const std::vector<int> roi_of_reference = {1, 2, 3};
+  const std::vector<features::RgbImage> images = {ColourTexture(200, 300, 1), ColourTexture(200, 300, 2),
+                                                  ColourTexture(300, 200, 3)};
+  const FrontReferences references = References(images, {1, 2, 3});
   const FrontProposal truth = TrueFront();
   FrontProposal proposal = truth;  // the mesh's edges, a voxel off
   proposal.left_m += 0.01;
   proposal.top_m -= 0.01;
-  for (size_t shown = 0; shown < references.size(); ++shown) {
-    const View v = ViewOf(truth, references[shown]);
-    const std::vector<FrontView> views = {{&v.frame, &v.camera, v.world_from_camera, Outline(v, proposal)}};
-    const FrontMatch match = MatchFront(proposal, views, references, roi_of_reference, FrontMatchOptions());
+  for (size_t shown = 0; shown < images.size(); ++shown) {
+    const View v = ViewOf(truth, images[shown]);
+    const FrontMatch match = MatchFront(proposal, ViewsOf(v, proposal), references, FrontMatchOptions());
     EXPECT_EQ(match.reference, static_cast<int>(shown));
     EXPECT_GT(match.ncc, 0.9) << shown;
     EXPECT_LT(match.runner_up_ncc, 0.5) << shown;
@@ -201,23 +227,55 @@ TEST(MatchFront, AFrontShowsTheReferencePrintedOnItEvenWithItsEdgesACentimetreOf
 }
 
 TEST(MatchFront, ALookAlikeWhoseDifferenceIsInViewIsToldApartAndAnUnknownFrontMatchesNothing) {
-  const features::GrayImage original = Texture(200, 300, 1);
-  const std::vector<features::GrayImage> references = {original, Variant(original, 9)};
+  const features::RgbImage original = ColourTexture(200, 300, 1);
+  const std::vector<features::RgbImage> images = {original, Variant(original, 9, original.width / 2)};
   const FrontProposal front = TrueFront();
-  const View v = ViewOf(front, references[1]);
-  const std::vector<FrontView> views = {{&v.frame, &v.camera, v.world_from_camera, Outline(v, front)}};
-  const FrontMatch match = MatchFront(front, views, references, {1, 2}, FrontMatchOptions());
+  const View v = ViewOf(front, images[1]);
+  const FrontMatch match = MatchFront(front, ViewsOf(v, front), References(images, {1, 2}), FrontMatchOptions());
   EXPECT_EQ(match.reference, 1);
   EXPECT_GT(match.ncc - match.runner_up_ncc, 0.3);
   // Two parts of one ROI are no rivals: the same look-alike pair as parts of ROI 1.
-  EXPECT_EQ(MatchFront(front, views, references, {1, 1}, FrontMatchOptions()).reference, 1);
+  EXPECT_EQ(MatchFront(front, ViewsOf(v, front), References(images, {1, 1}), FrontMatchOptions()).reference, 1);
 
-  const View unknown = ViewOf(front, Texture(200, 300, 77));
-  const std::vector<FrontView> unknown_views = {
-      {&unknown.frame, &unknown.camera, unknown.world_from_camera, Outline(unknown, front)}};
-  const FrontMatch none = MatchFront(front, unknown_views, references, {1, 2}, FrontMatchOptions());
+  const features::RgbImage other = ColourTexture(200, 300, 77);
+  const View unknown = ViewOf(front, other);
+  const FrontMatch none = MatchFront(front, ViewsOf(unknown, front), References(images, {1, 2}), FrontMatchOptions());
   EXPECT_EQ(none.reference, -1);
   EXPECT_LT(none.ncc, 0.4);
+}
+
+TEST(MatchFront, LookAlikesThatDifferInACornerAreToldApartByTheirColoursThere) {
+  const features::RgbImage original = ColourTexture(200, 300, 1);
+  // A variant that differs in the bottom-right sixteenth only: on the whole front the two
+  // correlate within the margin of each other.
+  const std::vector<features::RgbImage> images = {original, Variant(original, 9, 150, 225)};
+  const FrontReferences references = References(images, {1, 2});
+  const FrontProposal front = TrueFront();
+  const double sigma_fraction = FrontMatchOptions().high_pass_fraction;
+  for (int shown = 0; shown < 2; ++shown) {
+    const View v = ViewOf(front, images[shown]);
+    const std::vector<FrontView> views = ViewsOf(v, front);
+    const FrontMatch match = MatchFront(front, views, references, FrontMatchOptions());
+    EXPECT_EQ(match.reference, shown);
+    EXPECT_EQ(match.runner_up, -1) << "the look-alike lost the contest and is no rival after it";
+    // The whole-front correlations, as MatchFront computes them before the contest.
+    const std::vector<Eigen::Vector2d>& outline = views[0].outline_px;
+    double area = 0;
+    for (size_t i = 0; i < outline.size(); ++i) {
+      area += outline[i].x() * outline[(i + 1) % 4].y() - outline[i].y() * outline[(i + 1) % 4].x();
+    }
+    const double sigma = sigma_fraction * std::sqrt(std::abs(area) / 2);
+    std::array<double, 2> whole{};
+    for (int r = 0; r < 2; ++r) {
+      const auto h = FrameFromReference(v.camera, v.world_from_camera, front.Corners(), 200, 300);
+      whole[r] = *ReferenceCorrelation(v.frame, references.grey[r], *h, outline, 400, sigma);
+    }
+    EXPECT_LT(std::abs(whole[0] - whole[1]), FrontMatchOptions().margin) << "shown " << shown;
+    // Without colour frames there is no contest: undecided.
+    std::vector<FrontView> grey_only = views;
+    grey_only[0].frame_rgb = nullptr;
+    EXPECT_EQ(MatchFront(front, grey_only, references, FrontMatchOptions()).reference, -1);
+  }
 }
 
 }  // namespace
