@@ -37,9 +37,12 @@ namespace a3d::roi {
 struct FrontProposalOptions {
   double cell_m = 0.01;                 // the planes' raster
   double max_normal_tilt_deg = 12;      // faces whose normal is within this of horizontal vote
-  // A plane's faces lie within this of it: less than the centimetre by which a shelf board's
-  // edge stands out in front of the packages on it.
-  double plane_tolerance_m = 0.008;
+  // A plane's faces lie within this of it. A shelf board's edge, a centimetre in front of the
+  // packages on it, joins their plane, and a front's bottom may then lie up to its height
+  // (2 cm) too low: MatchFront's edge refinement takes that back. At 0.8 cm the packages'
+  // fronts of a fused mesh were cut in parts (on a3d-sim small: 20 placements found instead
+  // of 26, docs/benchmarks.md).
+  double plane_tolerance_m = 0.015;
   double min_plane_area_m2 = 0.15;      // smaller planes are left out
   int max_planes = 64;
   double min_strip_m = 0.04;            // strips of a plane this thin or thinner (board edges) are removed

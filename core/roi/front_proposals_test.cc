@@ -59,12 +59,14 @@ TEST(FrontProposals, ThePackagesOfAShelfAreProposedWithTheirEdges) {
     // Top-left seen from y < 0 is the smallest x at the top.
     EXPECT_NEAR(c[0].x(), expected[i][0], 0.011) << i;
     EXPECT_NEAR(c[1].x(), expected[i][1], 0.011) << i;
-    EXPECT_NEAR(c[2].z(), expected[i][2], 0.011) << i;
+    // The board's edge below joins the plane (FrontProposalOptions::plane_tolerance_m).
+    EXPECT_GE(c[2].z(), expected[i][2] - 0.025) << i;
+    EXPECT_LE(c[2].z(), expected[i][2] + 0.006) << i;
     EXPECT_NEAR(c[0].z(), expected[i][3], 0.011) << i;
     EXPECT_NEAR(c[0].y(), 0.0, 0.011) << i;
     EXPECT_GT(p.right_world.x(), 0.99);
   }
-  EXPECT_EQ(stats.planes, 2);  // the fronts (with the board's edge) and the back
+  EXPECT_EQ(stats.planes, 2);  // the fronts with the board's edge, and the back
 }
 
 TEST(FrontProposals, FrontsWithoutAGapAreCutWhereTheTopSteps) {
