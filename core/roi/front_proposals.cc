@@ -428,22 +428,21 @@ double RefineEdges(const std::vector<FrontView>& views, const features::GrayImag
   return ncc;
 }
 
-bool LookAlikes(const features::GrayImage& a, const features::GrayImage& b) {
-  return a.width == b.width && a.height == b.height;
-}
-
 cv::Mat CvRgb(const features::RgbImage& image) {
   return cv::Mat(image.height, image.width, CV_8UC3, const_cast<uint8_t*>(image.rgb.data()));
 }
 
-// The colour errors of two look-alikes (same size) where the front puts them, summed over
-// the views on the pixels where they differ, each after its own gain and offset for the
-// light; nullopt when fewer than min_differing_pixels such pixels are in view.
+// The colour errors of two references where the front puts them (b resized to a's size: both
+// are stretched onto the same front), summed over the views on the pixels where they
+// differ, each after its own gain and offset for the light; nullopt when fewer than
+// min_differing_pixels such pixels are in view.
 std::optional<std::pair<double, double>> ContestErrors(const FrontProposal& front, const std::vector<FrontView>& views,
                                                        const features::RgbImage& a, const features::RgbImage& b,
                                                        const FrontMatchOptions& o) {
   constexpr int kDifferingLevels = 60;  // summed over RGB
-  const cv::Mat ref_a = CvRgb(a), ref_b = CvRgb(b);
+  const cv::Mat ref_a = CvRgb(a);
+  cv::Mat ref_b = CvRgb(b);
+  if (ref_b.size() != ref_a.size()) cv::resize(CvRgb(b), ref_b, ref_a.size(), 0, 0, cv::INTER_AREA);
   double error_a = 0, error_b = 0;
   int64_t differing = 0;
   for (const FrontView& view : views) {
@@ -515,16 +514,15 @@ std::optional<std::pair<double, double>> ContestErrors(const FrontProposal& fron
   return std::make_pair(error_a, error_b);
 }
 
-// The winner of a contest between `best` and its look-alikes (same size, other ROIs) whose
-// correlation is within the margin of it, on the best one's front; -1 when one does not
-// beat another clearly, or what differs is not in view.
+// The winner of a contest between `best` and the other ROIs' references whose correlation
+// is within the margin of it (look-alikes, or designs alike on the whole), on the best one's
+// front; -1 when one does not beat another clearly, or what differs is not in view.
 int LookAlikeContest(size_t best, const std::vector<double>& ncc, const std::vector<FrontView>& views,
                      const FrontReferences& references, const FrontProposal& front, const FrontMatchOptions& o,
                      std::vector<bool>* contested) {
   size_t champion = best;
   for (size_t r = 0; r < references.grey.size(); ++r) {
-    if (r == best || references.roi_id[r] == references.roi_id[best] ||
-        !LookAlikes(references.grey[r], references.grey[best]) || ncc[r] < ncc[best] - o.margin) {
+    if (r == best || references.roi_id[r] == references.roi_id[best] || ncc[r] < ncc[best] - o.margin) {
       continue;
     }
     (*contested)[r] = (*contested)[best] = true;
@@ -577,7 +575,7 @@ FrontMatch MatchFront(const FrontProposal& proposal, const std::vector<FrontView
   if (references.empty() || ncc[best] < -1) return out;
   out.best = static_cast<int>(best);
   out.ncc = ncc[best];
-  // Look-alikes tie on the whole front: they are told apart where they differ.
+  // References that (nearly) tie on the whole front are told apart where they differ.
   std::vector<bool> contested(references.size(), false);
   const int champion = LookAlikeContest(best, ncc, views, refs, fronts[best], options, &contested);
   if (champion < 0) return out;

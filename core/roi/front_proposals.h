@@ -115,11 +115,11 @@ struct FrontMatchOptions {
   int refine_references = 3;     // that many, the best first (by the plain correlation)
   double refine_step_m = 0.01;  // then half of it
   int refine_max_steps = 6;      // moves by a step, per step size
-  // Look-alikes (references of one size, other ROIs) within the margin of the best are
-  // compared on the pixels where they differ in colour (by 60 levels summed over RGB, at
-  // least min_differing_pixels of them in view), each after one gain and offset for the
-  // light: the winner's error must be this share below the other's (as roi_detection.h's
-  // contest).
+  // Other ROIs' references within the margin of the best (look-alikes, designs alike on the
+  // whole) are compared with it on the pixels where they differ in colour (by 60 levels
+  // summed over RGB, at least min_differing_pixels of them in view), each after one gain
+  // and offset for the light: the winner's error must be this share below the other's (as
+  // roi_detection.h's contest).
   double lookalike_min_relative_margin = 0.1;
   int min_differing_pixels = 50;
   double refine_max_shift_m = 0.02;  // an edge moves at most this far from the mesh's
