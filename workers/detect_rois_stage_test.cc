@@ -268,6 +268,160 @@ TEST_F(DetectRoisPropagationTest, APlacementDetectedOnceIsConfirmedByHowTheOther
   EXPECT_EQ(result->summary["propagated"], 0);
 }
 
+// The front search on a rendered shelf: three package fronts (0.3 x 0.4 m, 10 cm apart) at
+// z = 2 m before a back wall at 2.3 m, facing a camera that moves along x. Two show ROI
+// references, the third an unknown print. SIFT is kept from reporting anything (min_inliers
+// 200: a print has about 240 features, a view of it at 75 x 100 px matches far fewer), so
+// what is found, the mesh's fronts found.
+class DetectRoisFrontSearchTest : public ::testing::Test {
+ protected:
+  static constexpr int kFrames = 4;
+
+  static cv::Mat Blocks(uint32_t seed) {
+    std::mt19937 random(seed);
+    std::uniform_int_distribution<int> level(0, 255);
+    cv::Mat image(320, 240, CV_8UC3);
+    for (int y = 0; y < image.rows; y += 16) {
+      for (int x = 0; x < image.cols; x += 16) {
+        image(cv::Rect(x, y, 16, 16)).setTo(cv::Scalar(level(random), level(random), level(random)));
+      }
+    }
+    cv::GaussianBlur(image, image, cv::Size(5, 5), 0);
+    return image;
+  }
+
+  // Front k's corners: top-left, top-right, bottom-right, bottom-left seen from the camera
+  // (image up is -y).
+  static std::array<Eigen::Vector3d, 4> Front(int k) {
+    const double x0 = -0.5 + 0.4 * k, x1 = x0 + 0.3, y0 = -0.2, y1 = 0.2;
+    return {Eigen::Vector3d(x0, y0, 2), Eigen::Vector3d(x1, y0, 2), Eigen::Vector3d(x1, y1, 2), Eigen::Vector3d(x0, y1, 2)};
+  }
+
+  // A rectangle facing -z (the camera), as triangles of 1 cm.
+  static void AddRectangle(double x0, double x1, double y0, double y1, double z, TriangleMesh* mesh) {
+    const int nx = static_cast<int>(std::lround((x1 - x0) / 0.01)), ny = static_cast<int>(std::lround((y1 - y0) / 0.01));
+    const int base = static_cast<int>(mesh->vertices.size());
+    for (int j = 0; j <= ny; ++j) {
+      for (int i = 0; i <= nx; ++i) {
+        mesh->vertices.emplace_back(static_cast<float>(x0 + (x1 - x0) * i / nx), static_cast<float>(y0 + (y1 - y0) * j / ny),
+                                    static_cast<float>(z));
+      }
+    }
+    auto at = [&](int i, int j) { return base + j * (nx + 1) + i; };
+    for (int j = 0; j < ny; ++j) {
+      for (int i = 0; i < nx; ++i) {
+        mesh->faces.emplace_back(at(i, j), at(i + 1, j + 1), at(i + 1, j));
+        mesh->faces.emplace_back(at(i, j), at(i, j + 1), at(i + 1, j + 1));
+      }
+    }
+  }
+
+  void SetUp() override {
+    prints_ = {Blocks(11), Blocks(12), Blocks(13)};
+    fs::create_directories(dir_ / "scan" / "rgb");
+    fs::create_directories(dir_ / "scan" / "depth");
+    ASSERT_TRUE(cv::imwrite((dir_ / "a.png").string(), prints_[0]));
+    ASSERT_TRUE(cv::imwrite((dir_ / "b.png").string(), prints_[1]));
+    testing::WriteTextFile(dir_ / "roi_definitions.json",
+                           R"({"rois": [{"id": 7, "name": "Tea", "parts": [{"part": 0, "image": "a.png"}]},
+                                        {"id": 9, "name": "Coffee", "parts": [{"part": 0, "image": "b.png"}]}]})");
+    RgbdScan scan;
+    scan.camera = camera_;
+    std::vector<TimedPose> trajectory;
+    for (int i = 0; i < kFrames; ++i) {
+      const int64_t t = 1'000'000'000 + i * 200'000'000;
+      const Rigid3d pose(Eigen::Quaterniond::Identity(), Eigen::Vector3d(-0.15 + 0.1 * i, 0.02, 0));
+      scan.rgb.push_back({t, absl::StrCat("rgb/", i, ".png")});
+      scan.depth.push_back({t, absl::StrCat("depth/", i, ".png")});
+      trajectory.push_back({t, pose});
+      poses_.push_back(pose);
+      cv::Mat frame(camera_.height, camera_.width, CV_8UC3);
+      cv::randu(frame, cv::Scalar(60, 60, 60), cv::Scalar(76, 76, 76));  // the back wall
+      for (int k = 0; k < 3; ++k) {
+        const std::vector<Eigen::Vector2d> outline = Outline(pose, k);
+        const float w = static_cast<float>(prints_[k].cols), h = static_cast<float>(prints_[k].rows);
+        const std::vector<cv::Point2f> from = {{-0.5f, -0.5f}, {w - 0.5f, -0.5f}, {w - 0.5f, h - 0.5f}, {-0.5f, h - 0.5f}};
+        std::vector<cv::Point2f> to;
+        for (const Eigen::Vector2d& p : outline) to.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
+        cv::warpPerspective(prints_[k], frame, cv::getPerspectiveTransform(from, to), frame.size(), cv::INTER_LINEAR,
+                            cv::BORDER_TRANSPARENT);
+      }
+      ASSERT_TRUE(cv::imwrite((dir_ / "scan" / "rgb" / absl::StrCat(i, ".png")).string(), frame));
+      ASSERT_TRUE(cv::imwrite((dir_ / "scan" / "depth" / absl::StrCat(i, ".png")).string(),
+                              cv::Mat(camera_.height, camera_.width, CV_16U, cv::Scalar(0))));
+    }
+    ASSERT_TRUE(WriteTumScan(scan, dir_ / "scan").ok());
+    TriangleMesh shelf;
+    for (int k = 0; k < 3; ++k) AddRectangle(-0.5 + 0.4 * k, -0.2 + 0.4 * k, -0.2, 0.2, 2.0, &shelf);
+    AddRectangle(-1.5, 1.5, -0.6, 0.6, 2.3, &shelf);
+    ASSERT_TRUE(WritePly(shelf, dir_ / "shelf.ply").ok());
+    ASSERT_TRUE(WriteFileAtomically(dir_ / "trajectory.txt", FormatTumTrajectory(trajectory)).ok());
+    fs::create_directories(dir_ / "out");
+  }
+
+  std::vector<Eigen::Vector2d> Outline(const Rigid3d& world_from_camera, int k) const {
+    std::vector<Eigen::Vector2d> out;
+    for (const Eigen::Vector3d& corner : Front(k)) out.push_back(*camera_.Project(world_from_camera.Inverse() * corner));
+    return out;
+  }
+
+  nlohmann::json Parameters() const {
+    return {{"definitions", (dir_ / "roi_definitions.json").string()},
+            {"mesh", (dir_ / "shelf.ply").string()},
+            {"trajectory", (dir_ / "trajectory.txt").string()},
+            {"min_inliers", 200},
+            {"min_inliers_placed", 200}};
+  }
+
+  testing::TempDir dir_;
+  const Camera camera_ = Camera::Pinhole(640, 480, 500, 500, 319.5, 239.5);
+  std::vector<cv::Mat> prints_;
+  std::vector<Rigid3d> poses_;
+};
+
+TEST_F(DetectRoisFrontSearchTest, TheFrontsThatShowAReferenceBecomePlacementsTheOtherDoesNot) {
+  absl::StatusOr<StageResult> result = RunDetectRois(
+      StageContext{dir_ / "scan", dir_ / "out", Parameters(), "scan", {}, {}});
+  ASSERT_TRUE(result.ok()) << result.status();
+  const nlohmann::json& search = result->summary["propagation"]["front_search"];
+  EXPECT_EQ(result->summary["detections"], 0) << result->summary.dump(2);
+  EXPECT_EQ(search["ran"], true) << search.dump();
+  EXPECT_EQ(search["found"], 2) << search.dump();
+  const nlohmann::json placements = nlohmann::json::parse(testing::ReadTextFile(dir_ / "out" / "placements.json"));
+  ASSERT_EQ(placements["placements"].size(), 2u);
+  std::map<int, int> front_of_roi = {{7, 0}, {9, 1}};
+  for (const nlohmann::json& p : placements["placements"]) {
+    EXPECT_EQ(p["found_by_front_search"], true);
+    const int k = front_of_roi.at(p["roi_id"].get<int>());
+    for (int c = 0; c < 4; ++c) {
+      const auto& corner = p["corners_m"][c];
+      EXPECT_LT((Eigen::Vector3d(corner[0], corner[1], corner[2]) - Front(k)[c]).norm(), 0.012)
+          << "ROI " << p["roi_id"] << " corner " << c;
+    }
+  }
+  absl::StatusOr<std::vector<RoiPolygon>> rows = ReadRoiPolygonsCsv(dir_ / "out" / "detections.csv");
+  ASSERT_TRUE(rows.ok()) << rows.status();
+  ASSERT_EQ(rows->size(), 2u * kFrames) << "both fronts in every frame";
+  for (const RoiPolygon& row : *rows) {
+    EXPECT_GT(roi::ConvexPolygonIou(row.polygon_px, Outline(poses_[row.frame_index], front_of_roi.at(row.roi_id))), 0.93)
+        << "ROI " << row.roi_id << " frame " << row.frame_index;
+  }
+  const std::string fronts = testing::ReadTextFile(dir_ / "out" / "fronts.csv");
+  EXPECT_THAT(fronts, HasSubstr(",placed\n"));
+  EXPECT_THAT(fronts, HasSubstr(",no_match\n")) << "the unknown print";
+
+  // Off: nothing.
+  fs::remove_all(dir_ / "out");
+  fs::create_directories(dir_ / "out");
+  nlohmann::json off = Parameters();
+  off["search_fronts"] = false;
+  result = RunDetectRois(StageContext{dir_ / "scan", dir_ / "out", off, "scan", {}, {}});
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ(result->summary["propagation"]["placements"], 0);
+  EXPECT_EQ(result->summary["propagation"]["front_search"]["ran"], false);
+  EXPECT_FALSE(fs::exists(dir_ / "out" / "fronts.csv"));
+}
+
 TEST_F(DetectRoisPropagationTest, AMeshThatCannotBeReadFailsTheJobBeforeAnyFrameIsSearched) {
   testing::WriteTextFile(dir_ / "broken.ply", "ply\nformat nonsense\n");
   StageContext context = Context({{"definitions", (dir_ / "roi_definitions.json").string()},
