@@ -4,7 +4,9 @@
 // test, RANSAC homography, polygon sanity, the look-alike contest and the temporal filter.
 // With the mesh and the colour camera's trajectory, the kept detections are lifted onto the
 // mesh as placements and carried to every frame with a pose (core/roi/roi_placement.h,
-// "propagation"). Writes
+// "propagation"); the package fronts the mesh proposes are matched against the references
+// and those that clearly show one become placements too (core/roi/front_proposals.h, "the
+// front search"). Writes
 //   detections.csv  frame_index,timestamp_ns,roi_id,part,score,inliers,polygon_px,source: the
 //                   kept detections (source "detected") and the placements' outlines in the
 //                   frames (source "propagated"); a3d-eval's roi2d/detections.csv
@@ -12,8 +14,9 @@
 //                   weak: fewer than min_inliers inliers, used only to find placements;
 //                   lookalike_3d: its placement lost to a look-alike's at the same place)
 //   placements.json with propagation: each placement's 3D corners, frames, detections, score
+//   fronts.csv      with the front search: every proposed front, its best reference, outcome
 //   report.json     frames, seconds, fps, detections, propagation, rejections per ROI and reason
-// and returns them as outputs "detections", "rejected", "placements" and "summary".
+// and returns them as outputs "detections", "rejected", "placements", "fronts" and "summary".
 //
 // Input folder: the scan. The definitions: the job's input file "definitions" (the server
 // passes the study's) or parameter `definitions` (roi_definitions.json, docs/rois.md). The
@@ -26,7 +29,11 @@
 // (6000); propagation: mesh, trajectory, propagate (true), max_pose_gap_ms (70),
 // min_placement_frames (2), plane_inlier_m (0.01), merge_fraction (0.25),
 // conflict_support_ratio (2), occlusion_tolerance_m (0.02), min_outline_area_px (50),
-// min_visible_share (0.5), duplicate_iou (0.3), min_inliers_placed (6).
+// min_visible_share (0.5), duplicate_iou (0.3), min_inliers_placed (6), contrast_threshold
+// (0.03), reference_size_px (480), confirm_by_appearance (true), appearance_min_ncc (0.6),
+// appearance_margin (0.1), appearance_min_area_px (800); the front search: search_fronts
+// (true), front_views (4), front_min_ncc (0.6), front_margin (0.1), front_top_step_m (0.02),
+// front_max_pieces_joined (3).
 
 #include "absl/status/statusor.h"
 #include "core/roi/roi_detection.h"
