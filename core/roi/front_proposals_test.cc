@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/roi/placement_appearance.h"
+#include "core/roi/test_textures.h"
 #include "gtest/gtest.h"
 
 namespace a3d::roi {
@@ -104,17 +105,8 @@ TEST(FrontProposals, MeanCameraUpIsMinusTheCamerasY) {
   EXPECT_EQ(MeanCameraUp({}).norm(), 0);
 }
 
-// Blurred random blobs, seeded.
 features::GrayImage Texture(int width, int height, uint32_t seed) {
-  cv::Mat image(height, width, CV_8UC1);
-  std::mt19937 rng(seed);
-  std::uniform_int_distribution<int> value(0, 255);
-  for (int i = 0; i < width * height; ++i) image.data[i] = static_cast<uint8_t>(value(rng));
-  cv::GaussianBlur(image, image, cv::Size(0, 0), 4.0);
-  cv::normalize(image, image, 0, 255, cv::NORM_MINMAX);
-  features::GrayImage out{width, height, {}};
-  out.pixels.assign(image.data, image.data + image.total());
-  return out;
+  return testing::BlurredBlobs(width, height, seed, 4.0);
 }
 
 // Three independent blurred channels, seeded.
