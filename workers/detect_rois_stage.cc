@@ -4,6 +4,8 @@
 #include <chrono>
 #include <map>
 
+#include <opencv2/core.hpp>
+
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/eval/polygon_iou.h"
@@ -369,6 +371,55 @@ absl::StatusOr<std::vector<std::vector<ProposalView>>> LargestViews(
   return views;
 }
 
+// One view of a proposal, cropped from its frame around the outline (so the search holds a
+// few crops per proposal, not the frames).
+struct FrontCrop {
+  size_t frame = 0;
+  features::RgbImage rgb;
+  features::GrayImage grey;
+  Eigen::Vector2d origin_px = Eigen::Vector2d::Zero();  // the crop's pixel (0, 0) in the frame
+  std::vector<Eigen::Vector2d> outline_px;              // in the crop
+};
+
+// The views' crops, proposal by proposal; each frame is read once.
+absl::StatusOr<std::vector<std::vector<FrontCrop>>> CropViews(const StageContext& context, const fs::path& scan_root,
+                                                             const FrameSource& source,
+                                                             const std::vector<std::vector<ProposalView>>& views) {
+  std::map<size_t, std::vector<std::pair<size_t, size_t>>> uses;  // frame -> (proposal, view)
+  for (size_t k = 0; k < views.size(); ++k) {
+    for (size_t j = 0; j < views[k].size(); ++j) uses[views[k][j].frame].push_back({k, j});
+  }
+  std::vector<std::vector<FrontCrop>> crops(views.size());
+  for (size_t k = 0; k < views.size(); ++k) crops[k].resize(views[k].size());
+  for (const auto& [frame, list] : uses) {
+    A3D_RETURN_IF_ERROR(context.progress.CheckCancelled("detect-rois"));
+    A3D_ASSIGN_OR_RETURN(const features::RgbImage rgb, features::ReadRgbImage(scan_root / source.frames[frame].path));
+    const cv::Mat image(rgb.height, rgb.width, CV_8UC3, const_cast<uint8_t*>(rgb.rgb.data()));
+    for (const auto& [k, j] : list) {
+      const ProposalView& view = views[k][j];
+      double min_x = 1e18, min_y = 1e18, max_x = -1e18, max_y = -1e18;
+      for (const Eigen::Vector2d& p : view.outline_px) {
+        min_x = std::min(min_x, p.x());
+        min_y = std::min(min_y, p.y());
+        max_x = std::max(max_x, p.x());
+        max_y = std::max(max_y, p.y());
+      }
+      const int x0 = std::clamp(static_cast<int>(std::floor(min_x)) - 2, 0, rgb.width - 1);
+      const int y0 = std::clamp(static_cast<int>(std::floor(min_y)) - 2, 0, rgb.height - 1);
+      const int x1 = std::clamp(static_cast<int>(std::ceil(max_x)) + 2, x0, rgb.width - 1);
+      const int y1 = std::clamp(static_cast<int>(std::ceil(max_y)) + 2, y0, rgb.height - 1);
+      const cv::Mat window = image(cv::Rect(x0, y0, x1 - x0 + 1, y1 - y0 + 1)).clone();
+      FrontCrop& crop = crops[k][j];
+      crop.frame = frame;
+      crop.rgb = {window.cols, window.rows, std::vector<uint8_t>(window.data, window.data + window.total() * 3)};
+      crop.grey = roi::GreyOf(crop.rgb);
+      crop.origin_px = Eigen::Vector2d(x0, y0);
+      for (const Eigen::Vector2d& p : view.outline_px) crop.outline_px.push_back(p - crop.origin_px);
+    }
+  }
+  return crops;
+}
+
 // The package fronts the mesh proposes, away from the placements, matched against every
 // reference (DetectRoisParameters::search_fronts); those that show one clearly join the
 // placements.
@@ -412,15 +463,8 @@ absl::StatusOr<FrontSearch> SearchFronts(const StageContext& context, const Dete
   }
   A3D_ASSIGN_OR_RETURN(const std::vector<std::vector<ProposalView>> views,
                        LargestViews(context, parameters, source, poses, finder, fronts));
-  // Only the frames some proposal is compared in, in colour (the look-alike contest) and grey.
-  std::map<size_t, std::pair<features::RgbImage, features::GrayImage>> frames;
-  for (const std::vector<ProposalView>& list : views) {
-    for (const ProposalView& v : list) frames.emplace(v.frame, std::pair<features::RgbImage, features::GrayImage>());
-  }
-  for (auto& [i, images] : frames) {
-    A3D_ASSIGN_OR_RETURN(images.first, features::ReadRgbImage(scan_root / source.frames[i].path));
-    images.second = roi::GreyOf(images.first);
-  }
+  A3D_ASSIGN_OR_RETURN(const std::vector<std::vector<FrontCrop>> crops,
+                       CropViews(context, scan_root, source, views));
   roi::FrontReferences front_references;
   for (const roi::RoiReference& r : references) {
     front_references.grey.push_back(roi::GreyOf(r.image));
@@ -440,9 +484,8 @@ absl::StatusOr<FrontSearch> SearchFronts(const StageContext& context, const Dete
     }
     ++out.with_views;
     std::vector<roi::FrontView> front_views;
-    for (const ProposalView& v : views[k]) {
-      const auto& [rgb, grey] = frames.at(v.frame);
-      front_views.push_back({&grey, &rgb, &source.camera, *poses[v.frame], v.outline_px});
+    for (const FrontCrop& c : crops[k]) {
+      front_views.push_back({&c.grey, &c.rgb, &source.camera, *poses[c.frame], c.outline_px, c.origin_px});
     }
     roi::FrontMatch match = roi::MatchFront(proposals[k], front_views, front_references, parameters.front_match);
     if (match.reference < 0) {

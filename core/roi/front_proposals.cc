@@ -372,6 +372,17 @@ double PolygonAreaPx(const std::vector<Eigen::Vector2d>& polygon) {
   return std::abs(twice) / 2;
 }
 
+// view_px = H * reference_px, in the view's image (a crop of the frame at crop_origin_px).
+std::optional<Eigen::Matrix3d> ViewFromReference(const FrontView& view, const std::array<Eigen::Vector3d, 4>& corners,
+                                                 int width, int height) {
+  const std::optional<Eigen::Matrix3d> h =
+      FrameFromReference(*view.camera, view.world_from_camera, corners, width, height);
+  if (!h) return std::nullopt;
+  Eigen::Matrix3d shift = Eigen::Matrix3d::Identity();
+  shift.topRightCorner<2, 1>() = -view.crop_origin_px;
+  return shift * *h;
+}
+
 // The mean over the views of the reference's correlation with the frame where `front` puts
 // it: plain, or of the texture alone (high_pass).
 std::optional<double> MeanCorrelation(const FrontProposal& front, const std::vector<FrontView>& views,
@@ -381,8 +392,7 @@ std::optional<double> MeanCorrelation(const FrontProposal& front, const std::vec
   double sum = 0;
   int n = 0;
   for (const FrontView& view : views) {
-    const std::optional<Eigen::Matrix3d> h =
-        FrameFromReference(*view.camera, view.world_from_camera, corners, reference.width, reference.height);
+    const std::optional<Eigen::Matrix3d> h = ViewFromReference(view, corners, reference.width, reference.height);
     if (!h) continue;
     const double sigma = high_pass ? o.high_pass_fraction * std::sqrt(PolygonAreaPx(view.outline_px)) : 0;
     const std::optional<double> ncc = ReferenceCorrelation(*view.frame, reference, *h, view.outline_px, 400, sigma);
@@ -447,8 +457,7 @@ std::optional<std::pair<double, double>> ContestErrors(const FrontProposal& fron
   int64_t differing = 0;
   for (const FrontView& view : views) {
     if (!view.frame_rgb) continue;
-    const std::optional<Eigen::Matrix3d> h =
-        FrameFromReference(*view.camera, view.world_from_camera, front.Corners(), a.width, a.height);
+    const std::optional<Eigen::Matrix3d> h = ViewFromReference(view, front.Corners(), a.width, a.height);
     if (!h) continue;
     cv::Mat frame_from_reference(3, 3, CV_64F);
     for (int r = 0; r < 3; ++r) {

@@ -84,14 +84,17 @@ absl::StatusOr<std::vector<FrontProposal>> ProposeFronts(const TriangleMesh& mes
 // are none.
 Eigen::Vector3d MeanCameraUp(const std::vector<Rigid3d>& world_from_cameras);
 
-// One view of a proposal: a frame (grey), its camera and pose, and the front's visible
-// outline in it (RoiPlacementFinder::Outlines).
+// One view of a proposal: a frame (grey, and colour for the look-alike contest), its camera
+// and pose, and the front's visible outline in it (RoiPlacementFinder::Outlines). The images
+// may be a crop of the frame around the outline: its pixel (0, 0) is the frame's pixel
+// crop_origin_px, and outline_px is in the crop's pixels.
 struct FrontView {
   const features::GrayImage* frame = nullptr;
-  const features::RgbImage* frame_rgb = nullptr;  // the same frame in colour, for the look-alike contest
+  const features::RgbImage* frame_rgb = nullptr;
   const Camera* camera = nullptr;
   Rigid3d world_from_camera;
   std::vector<Eigen::Vector2d> outline_px;
+  Eigen::Vector2d crop_origin_px = Eigen::Vector2d::Zero();
 };
 
 // The references to match: grey for the correlation, colour for the look-alike contest (a

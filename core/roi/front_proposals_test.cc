@@ -217,6 +217,31 @@ TEST(MatchFront, AFrontShowsTheReferencePrintedOnItEvenWithItsEdgesACentimetreOf
     EXPECT_NEAR(match.front.left_m, truth.left_m, 0.0051) << shown;
     EXPECT_NEAR(match.front.top_m, truth.top_m, 0.0051) << shown;
     EXPECT_EQ(match.views, 1);
+
+    // The same view as a crop around the outline: the same match.
+    std::vector<FrontView> cropped = ViewsOf(v, proposal);
+    double min_x = 1e9, min_y = 1e9, max_x = -1e9, max_y = -1e9;
+    for (const Eigen::Vector2d& p : cropped[0].outline_px) {
+      min_x = std::min(min_x, p.x());
+      min_y = std::min(min_y, p.y());
+      max_x = std::max(max_x, p.x());
+      max_y = std::max(max_y, p.y());
+    }
+    const cv::Rect box(static_cast<int>(min_x) - 3, static_cast<int>(min_y) - 3, static_cast<int>(max_x - min_x) + 7,
+                       static_cast<int>(max_y - min_y) + 7);
+    const cv::Mat grey_crop = cv::Mat(480, 640, CV_8UC1, const_cast<uint8_t*>(v.frame.pixels.data()))(box).clone();
+    const cv::Mat rgb_crop = cv::Mat(480, 640, CV_8UC3, const_cast<uint8_t*>(v.frame_rgb.rgb.data()))(box).clone();
+    const features::GrayImage grey{box.width, box.height, std::vector<uint8_t>(grey_crop.data, grey_crop.data + grey_crop.total())};
+    const features::RgbImage rgb{box.width, box.height,
+                                 std::vector<uint8_t>(rgb_crop.data, rgb_crop.data + rgb_crop.total() * 3)};
+    cropped[0].frame = &grey;
+    cropped[0].frame_rgb = &rgb;
+    cropped[0].crop_origin_px = Eigen::Vector2d(box.x, box.y);
+    for (Eigen::Vector2d& p : cropped[0].outline_px) p -= cropped[0].crop_origin_px;
+    const FrontMatch from_crop = MatchFront(proposal, cropped, references, FrontMatchOptions());
+    EXPECT_EQ(from_crop.reference, match.reference) << shown;
+    EXPECT_NEAR(from_crop.ncc, match.ncc, 1e-9) << shown;
+    EXPECT_NEAR(from_crop.front.left_m, match.front.left_m, 1e-9) << shown;
   }
 }
 
