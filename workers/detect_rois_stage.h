@@ -32,7 +32,7 @@
 // min_visible_share (0.5), duplicate_iou (0.3), min_inliers_placed (6), contrast_threshold
 // (0.03), reference_size_px (480), confirm_by_appearance (true), appearance_min_ncc (0.6),
 // appearance_margin (0.1), appearance_min_area_px (800); the front search: search_fronts
-// (true), front_views (4), front_min_ncc (0.6), front_margin (0.1), front_top_step_m (0.02),
+// (true), front_views (2), front_min_ncc (0.6), front_margin (0.1), front_top_step_m (0.02),
 // front_max_pieces_joined (3), front_max_edge_shift_m (0.02).
 
 #include "absl/status/statusor.h"
@@ -74,7 +74,7 @@ struct DetectRoisParameters {
   // largest views (each at least appearance_min_area_px); a front that shows one reference
   // clearly (front_match) becomes a placement.
   bool search_fronts = true;
-  int front_views = 4;
+  int front_views = 2;
   roi::FrontProposalOptions front_proposals;
   roi::FrontMatchOptions front_match;
 };
