@@ -12,10 +12,13 @@
 //      and runs of up to a few neighbouring pieces (a cut too many), are the proposals;
 //   3. matching: each reference is put onto a proposal's front, warped into the frames that
 //      see it (as placement_appearance.h does) and correlated with them; the edges of the
-//      best references are moved (steepest ascent, 1 then 0.5 cm) while the correlation rises (the
-//      mesh's edges are a voxel off); a front shows a reference when its mean correlation
-//      is high and clearly above that of every other ROI's reference.
+//      best references are moved (steepest ascent, 1 then 0.5 cm) while the correlation
+//      rises (the mesh's edges are a voxel off); a front shows a reference when the mean
+//      correlation of the texture is high and clearly above that of every other ROI's
+//      reference, rivals within the margin contested on the pixels where they differ.
 // "up" is the scan's: cameras are held upright, so the mean of their image-up directions.
+// The mesh's faces must be counter-clockwise seen from outside (TriangleMesh's convention;
+// a fused mesh's normals face the scanner), or a front's left and right are swapped.
 //
 // Hand-written: PCL segments planes (RANSAC, region growing) but not a plane's faces into
 // package-sized rectangles; OpenCV provides the raster operations used here.
@@ -40,8 +43,8 @@ struct FrontProposalOptions {
   // A plane's faces lie within this of it. A shelf board's edge, a centimetre in front of the
   // packages on it, joins their plane, and a front's bottom may then lie up to its height
   // (2 cm) too low: MatchFront's edge refinement takes that back. At 0.8 cm the packages'
-  // fronts of a fused mesh were cut in parts (on a3d-sim small: 20 placements found instead
-  // of 26, docs/benchmarks.md).
+  // fronts of a fused mesh were cut in parts (on a3d-sim small, 4 views per front: 20
+  // placements found instead of 26, docs/benchmarks.md).
   double plane_tolerance_m = 0.015;
   double min_plane_area_m2 = 0.15;      // smaller planes are left out
   int max_planes = 64;
