@@ -23,6 +23,21 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
+// A package print: blocks of random colours (many SIFT corners), seeded, lightly blurred.
+cv::Mat RandomBlocks(int rows, int cols, int block, uint32_t seed, int blur) {
+  std::mt19937 random(seed);
+  std::uniform_int_distribution<int> level(0, 255);
+  cv::Mat image(rows, cols, CV_8UC3);
+  for (int y = 0; y < rows; y += block) {
+    for (int x = 0; x < cols; x += block) {
+      image(cv::Rect(x, y, std::min(block, cols - x), std::min(block, rows - y)))
+          .setTo(cv::Scalar(level(random), level(random), level(random)));
+    }
+  }
+  cv::GaussianBlur(image, image, cv::Size(blur, blur), 0);
+  return image;
+}
+
 TEST(DetectRoisParameters, DefaultsAreTheDetectorsAndValuesAreChecked) {
   auto defaults = DetectRoisParametersFrom(nlohmann::json::object());
   ASSERT_TRUE(defaults.ok()) << defaults.status();
@@ -65,15 +80,7 @@ class DetectRoisPropagationTest : public ::testing::Test {
   static constexpr int64_t kStartNs = 1'000'000'000;
 
   void SetUp() override {
-    std::mt19937 random(7);
-    std::uniform_int_distribution<int> level(0, 255);
-    cv::Mat reference(225, 300, CV_8UC3);
-    for (int y = 0; y < reference.rows; y += 15) {  // blocks of random colours: many SIFT corners
-      for (int x = 0; x < reference.cols; x += 15) {
-        reference(cv::Rect(x, y, 15, 15)).setTo(cv::Scalar(level(random), level(random), level(random)));
-      }
-    }
-    cv::GaussianBlur(reference, reference, cv::Size(3, 3), 0);
+    const cv::Mat reference = RandomBlocks(225, 300, 15, 7, 3);
     fs::create_directories(dir_ / "scan" / "rgb");
     fs::create_directories(dir_ / "scan" / "depth");
     ASSERT_TRUE(cv::imwrite((dir_ / "reference.png").string(), reference));
@@ -247,15 +254,7 @@ TEST_F(DetectRoisPropagationTest, APlacementDetectedOnceIsConfirmedByHowTheOther
   EXPECT_EQ(result->summary["propagated"], 0);
 
   // The other frames show another package there (random blocks of another seed).
-  std::mt19937 random(99);
-  std::uniform_int_distribution<int> level(0, 255);
-  cv::Mat other(225, 300, CV_8UC3);
-  for (int y = 0; y < other.rows; y += 15) {
-    for (int x = 0; x < other.cols; x += 15) {
-      other(cv::Rect(x, y, 15, 15)).setTo(cv::Scalar(level(random), level(random), level(random)));
-    }
-  }
-  cv::GaussianBlur(other, other, cv::Size(3, 3), 0);
+  const cv::Mat other = RandomBlocks(225, 300, 15, 99, 3);
   for (int i = 1; i < kFrames; ++i) {
     ASSERT_TRUE(cv::imwrite((dir_ / "scan" / "rgb" / absl::StrCat(i, ".png")).string(), Render(other, poses_[i])));
   }
@@ -276,19 +275,6 @@ TEST_F(DetectRoisPropagationTest, APlacementDetectedOnceIsConfirmedByHowTheOther
 class DetectRoisFrontSearchTest : public ::testing::Test {
  protected:
   static constexpr int kFrames = 4;
-
-  static cv::Mat Blocks(uint32_t seed) {
-    std::mt19937 random(seed);
-    std::uniform_int_distribution<int> level(0, 255);
-    cv::Mat image(320, 240, CV_8UC3);
-    for (int y = 0; y < image.rows; y += 16) {
-      for (int x = 0; x < image.cols; x += 16) {
-        image(cv::Rect(x, y, 16, 16)).setTo(cv::Scalar(level(random), level(random), level(random)));
-      }
-    }
-    cv::GaussianBlur(image, image, cv::Size(5, 5), 0);
-    return image;
-  }
 
   // Front k's corners: top-left, top-right, bottom-right, bottom-left seen from the camera
   // (image up is -y).
@@ -317,7 +303,7 @@ class DetectRoisFrontSearchTest : public ::testing::Test {
   }
 
   void SetUp() override {
-    prints_ = {Blocks(11), Blocks(12), Blocks(13)};
+    prints_ = {RandomBlocks(320, 240, 16, 11, 5), RandomBlocks(320, 240, 16, 12, 5), RandomBlocks(320, 240, 16, 13, 5)};
     fs::create_directories(dir_ / "scan" / "rgb");
     fs::create_directories(dir_ / "scan" / "depth");
     ASSERT_TRUE(cv::imwrite((dir_ / "a.png").string(), prints_[0]));
