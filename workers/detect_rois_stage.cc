@@ -687,7 +687,7 @@ absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const json& p) {
           "min_visible_share", "duplicate_iou", "min_inliers_placed", "confirm_by_appearance", "appearance_min_ncc",
           "appearance_margin", "appearance_min_area_px", "scan_id", "contrast_threshold", "reference_size_px",
           "search_fronts", "front_views", "front_min_ncc", "front_margin", "front_top_step_m", "front_max_pieces_joined",
-          "front_max_edge_shift_m"}));
+          "front_max_edge_shift_m", "front_refine_references", "front_lookalike_margin"}));
   DetectRoisParameters out;
   roi::RoiDetectorOptions& o = out.detector;
   A3D_ASSIGN_OR_RETURN(out.definitions, StringParameter(p, "definitions", ""));
@@ -740,6 +740,10 @@ absl::StatusOr<DetectRoisParameters> DetectRoisParametersFrom(const json& p) {
   A3D_ASSIGN_OR_RETURN(out.front_match.margin, DoubleParameterIn(p, "front_margin", out.front_match.margin, 0, 2));
   A3D_ASSIGN_OR_RETURN(out.front_match.refine_max_shift_m,
                        DoubleParameterIn(p, "front_max_edge_shift_m", out.front_match.refine_max_shift_m, 0, 0.5));
+  A3D_ASSIGN_OR_RETURN(out.front_match.lookalike_min_relative_margin,
+                       DoubleParameterIn(p, "front_lookalike_margin", out.front_match.lookalike_min_relative_margin, 0, 0.99));
+  A3D_ASSIGN_OR_RETURN(out.front_match.refine_references,
+                       IntParameterIn(p, "front_refine_references", out.front_match.refine_references, 0, 1000));
   A3D_ASSIGN_OR_RETURN(out.front_proposals.top_step_m,
                        DoubleParameterIn(p, "front_top_step_m", out.front_proposals.top_step_m, 0.001, 1));
   A3D_ASSIGN_OR_RETURN(out.front_proposals.max_pieces_joined,
