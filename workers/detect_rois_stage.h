@@ -33,7 +33,8 @@
 // (0.03), reference_size_px (480), confirm_by_appearance (true), appearance_min_ncc (0.6),
 // appearance_margin (0.1), appearance_min_area_px (800); the front search: search_fronts
 // (true), front_views (2), front_min_ncc (0.6), front_margin (0.1), front_top_step_m (0.02),
-// front_max_pieces_joined (3), front_max_edge_shift_m (0.02).
+// front_max_pieces_joined (3), front_max_edge_shift_m (0.02), front_refine_references (3),
+// front_lookalike_margin (0.1).
 
 #include "absl/status/statusor.h"
 #include "core/roi/roi_detection.h"
