@@ -438,80 +438,18 @@ double RefineEdges(const std::vector<FrontView>& views, const features::GrayImag
   return ncc;
 }
 
-cv::Mat CvMatrix(const Eigen::Matrix3d& m) {
-  cv::Mat out(3, 3, CV_64F);
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) out.at<double>(r, c) = m(r, c);
-  }
-  return out;
-}
-
 cv::Mat CvRgb(const features::RgbImage& image) {
   return cv::Mat(image.height, image.width, CV_8UC3, const_cast<uint8_t*>(image.rgb.data()));
 }
 
-// One gain and offset (all channels) taking `reference`'s colours to `observed`'s over the mask.
-std::pair<double, double> GainOffset(const cv::Mat& reference, const cv::Mat& observed, const cv::Mat& mask) {
-  double n = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
-  for (int y = 0; y < reference.rows; ++y) {
-    const uint8_t* m = mask.ptr<uint8_t>(y);
-    const cv::Vec3b* pr = reference.ptr<cv::Vec3b>(y);
-    const cv::Vec3b* pw = observed.ptr<cv::Vec3b>(y);
-    for (int x = 0; x < reference.cols; ++x) {
-      if (!m[x]) continue;
-      for (int c = 0; c < 3; ++c) {
-        n += 1;
-        sx += pr[x][c];
-        sy += pw[x][c];
-        sxx += pr[x][c] * pr[x][c];
-        sxy += pr[x][c] * pw[x][c];
-      }
-    }
-  }
-  const double var = sxx - sx * sx / std::max(n, 1.0);
-  const double gain = var > 1e-9 ? (sxy - sx * sy / n) / var : 1.0;
-  return {gain, n > 0 ? (sy - gain * sx) / n : 0.0};
-}
-
-struct ContestSums {
-  double error_a = 0, error_b = 0;
-  int64_t differing = 0;  // pixels
-};
-
-// The errors of a and b (each after its own gain and offset) against `observed` on the mask's
-// pixels where a and b differ by 60 levels or more summed over RGB; all of one size.
-ContestSums CompareWhereTheyDiffer(const cv::Mat& a, const cv::Mat& b, const cv::Mat& observed, const cv::Mat& mask) {
-  constexpr int kDifferingLevels = 60;
-  const auto [gain_a, offset_a] = GainOffset(a, observed, mask);
-  const auto [gain_b, offset_b] = GainOffset(b, observed, mask);
-  ContestSums out;
-  for (int y = 0; y < a.rows; ++y) {
-    const uint8_t* m = mask.ptr<uint8_t>(y);
-    const cv::Vec3b* pa = a.ptr<cv::Vec3b>(y);
-    const cv::Vec3b* pb = b.ptr<cv::Vec3b>(y);
-    const cv::Vec3b* pw = observed.ptr<cv::Vec3b>(y);
-    for (int x = 0; x < a.cols; ++x) {
-      if (!m[x]) continue;
-      int difference = 0;
-      for (int c = 0; c < 3; ++c) difference += std::abs(pa[x][c] - pb[x][c]);
-      if (difference < kDifferingLevels) continue;
-      ++out.differing;
-      for (int c = 0; c < 3; ++c) {
-        out.error_a += std::abs(gain_a * pa[x][c] + offset_a - pw[x][c]);
-        out.error_b += std::abs(gain_b * pb[x][c] + offset_b - pw[x][c]);
-      }
-    }
-  }
-  return out;
-}
-
 // The colour errors of two references where the front puts them (b resized to a's size: both
-// are stretched onto the same front), summed over the views on the reference's pixels where
-// they differ (the view warped into the reference), each after its own gain and offset for
-// the light; nullopt when fewer than min_differing_pixels such pixels are in view.
-std::optional<std::pair<double, double>> ContestErrorsInReference(const FrontProposal& front, const std::vector<FrontView>& views,
+// are stretched onto the same front), summed over the views on the pixels where they
+// differ, each after its own gain and offset for the light; nullopt when fewer than
+// min_differing_pixels such pixels are in view.
+std::optional<std::pair<double, double>> ContestErrors(const FrontProposal& front, const std::vector<FrontView>& views,
                                                        const features::RgbImage& a, const features::RgbImage& b,
                                                        const FrontMatchOptions& o) {
+  constexpr int kDifferingLevels = 60;  // summed over RGB
   const cv::Mat ref_a = CvRgb(a);
   cv::Mat ref_b = CvRgb(b);
   if (ref_b.size() != ref_a.size()) cv::resize(CvRgb(b), ref_b, ref_a.size(), 0, 0, cv::INTER_AREA);
@@ -521,8 +459,12 @@ std::optional<std::pair<double, double>> ContestErrorsInReference(const FrontPro
     if (!view.frame_rgb) continue;
     const std::optional<Eigen::Matrix3d> h = ViewFromReference(view, front.Corners(), a.width, a.height);
     if (!h) continue;
+    cv::Mat frame_from_reference(3, 3, CV_64F);
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) frame_from_reference.at<double>(r, c) = (*h)(r, c);
+    }
     cv::Mat warped;
-    cv::warpPerspective(CvRgb(*view.frame_rgb), warped, CvMatrix(*h), ref_a.size(),
+    cv::warpPerspective(CvRgb(*view.frame_rgb), warped, frame_from_reference, ref_a.size(),
                         cv::INTER_AREA | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT);
     // The visible outline, in the reference.
     const Eigen::Matrix3d reference_from_frame = h->inverse();
@@ -535,82 +477,49 @@ std::optional<std::pair<double, double>> ContestErrorsInReference(const FrontPro
     if (outline.size() < 3) continue;
     cv::Mat mask = cv::Mat::zeros(ref_a.size(), CV_8UC1);
     cv::fillConvexPoly(mask, outline, cv::Scalar(255));
-    const ContestSums sums = CompareWhereTheyDiffer(ref_a, ref_b, warped, mask);
-    error_a += sums.error_a;
-    error_b += sums.error_b;
-    differing += sums.differing;
+    auto fit = [&](const cv::Mat& ref, double* gain, double* offset) {
+      double n = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
+      for (int y = 0; y < ref.rows; ++y) {
+        const uint8_t* m = mask.ptr<uint8_t>(y);
+        const cv::Vec3b* pr = ref.ptr<cv::Vec3b>(y);
+        const cv::Vec3b* pw = warped.ptr<cv::Vec3b>(y);
+        for (int x = 0; x < ref.cols; ++x) {
+          if (!m[x]) continue;
+          for (int c = 0; c < 3; ++c) {
+            n += 1;
+            sx += pr[x][c];
+            sy += pw[x][c];
+            sxx += pr[x][c] * pr[x][c];
+            sxy += pr[x][c] * pw[x][c];
+          }
+        }
+      }
+      const double var = sxx - sx * sx / std::max(n, 1.0);
+      *gain = var > 1e-9 ? (sxy - sx * sy / n) / var : 1.0;
+      *offset = n > 0 ? (sy - *gain * sx) / n : 0.0;
+    };
+    double gain_a, offset_a, gain_b, offset_b;
+    fit(ref_a, &gain_a, &offset_a);
+    fit(ref_b, &gain_b, &offset_b);
+    for (int y = 0; y < ref_a.rows; ++y) {
+      const uint8_t* m = mask.ptr<uint8_t>(y);
+      const cv::Vec3b* pa = ref_a.ptr<cv::Vec3b>(y);
+      const cv::Vec3b* pb = ref_b.ptr<cv::Vec3b>(y);
+      const cv::Vec3b* pw = warped.ptr<cv::Vec3b>(y);
+      for (int x = 0; x < ref_a.cols; ++x) {
+        if (!m[x]) continue;
+        int difference = 0;
+        for (int c = 0; c < 3; ++c) difference += std::abs(pa[x][c] - pb[x][c]);
+        if (difference < kDifferingLevels) continue;
+        ++differing;
+        for (int c = 0; c < 3; ++c) {
+          error_a += std::abs(gain_a * pa[x][c] + offset_a - pw[x][c]);
+          error_b += std::abs(gain_b * pb[x][c] + offset_b - pw[x][c]);
+        }
+      }
+    }
   }
   if (differing < o.min_differing_pixels) return std::nullopt;
-  return std::make_pair(error_a, error_b);
-}
-
-// `reference` warped into a window of the view, blurred first by as much as the warp shrinks
-// it (a 480-pixel print seen 60 pixels wide is a blur of itself, not a sample of it).
-cv::Mat WarpedAtViewResolution(const cv::Mat& reference, const Eigen::Matrix3d& view_from_reference, cv::Size size) {
-  // Pixels of the view per reference pixel, at the reference's centre.
-  const Eigen::Vector2d centre(reference.cols / 2.0, reference.rows / 2.0);
-  auto map = [&](const Eigen::Vector2d& p) {
-    const Eigen::Vector3d q = view_from_reference * p.homogeneous();
-    return Eigen::Vector2d(q.head<2>() / q.z());
-  };
-  const double scale = std::sqrt(std::abs((map(centre + Eigen::Vector2d(1, 0)) - map(centre))
-                                               .homogeneous()
-                                               .cross((map(centre + Eigen::Vector2d(0, 1)) - map(centre)).homogeneous())
-                                               .z()));
-  cv::Mat source = reference;
-  if (scale > 0 && scale < 1) cv::GaussianBlur(reference, source, cv::Size(0, 0), 0.5 / scale);
-  cv::Mat warped;
-  cv::warpPerspective(source, warped, CvMatrix(view_from_reference), size, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
-  return warped;
-}
-
-// The same, on the view's pixels inside the outline where the two references, warped into
-// the view at its resolution, differ. Compared in the reference's pixels alone, a small dot
-// of a variant's colour, blurred into its background by the view, came out nearer the
-// brighter variant (on paper, "blox-variant1" for "-variant2"); compared in the view's
-// alone, a variant of `small`'s "Blender_Suzanne1" was taken for it. Views with fewer than
-// min_differing_pixels such pixels are left out; nullopt when none is left, or the views
-// disagree on which leaves less error.
-std::optional<std::pair<double, double>> ContestErrorsInView(const FrontProposal& front, const std::vector<FrontView>& views,
-                                                       const features::RgbImage& a, const features::RgbImage& b,
-                                                       const FrontMatchOptions& o) {
-  const cv::Mat ref_a = CvRgb(a);
-  cv::Mat ref_b = CvRgb(b);
-  if (ref_b.size() != ref_a.size()) cv::resize(CvRgb(b), ref_b, ref_a.size(), 0, 0, cv::INTER_AREA);
-  double error_a = 0, error_b = 0;
-  int64_t differing = 0;
-  int a_wins = 0, b_wins = 0;  // views where one leaves less error than the other
-  for (const FrontView& view : views) {
-    if (!view.frame_rgb) continue;
-    const std::optional<Eigen::Matrix3d> h = ViewFromReference(view, front.Corners(), a.width, a.height);
-    if (!h) continue;
-    const cv::Mat frame = CvRgb(*view.frame_rgb);
-    const cv::Mat warped_a = WarpedAtViewResolution(ref_a, *h, frame.size());
-    const cv::Mat warped_b = WarpedAtViewResolution(ref_b, *h, frame.size());
-    std::vector<cv::Point> outline;
-    for (const Eigen::Vector2d& p : view.outline_px) {
-      outline.emplace_back(static_cast<int>(std::lround(p.x())), static_cast<int>(std::lround(p.y())));
-    }
-    if (outline.size() < 3) continue;
-    cv::Mat mask = cv::Mat::zeros(frame.size(), CV_8UC1);
-    cv::fillConvexPoly(mask, outline, cv::Scalar(255));
-    // Where the warped reference reaches.
-    cv::Mat reach;
-    cv::warpPerspective(cv::Mat(ref_a.size(), CV_8UC1, cv::Scalar(255)), reach, CvMatrix(*h), frame.size(),
-                        cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
-    cv::bitwise_and(mask, reach, mask);
-    const ContestSums sums = CompareWhereTheyDiffer(warped_a, warped_b, frame, mask);
-    const double view_error_a = sums.error_a, view_error_b = sums.error_b;
-    const int64_t view_differing = sums.differing;
-    if (view_differing < o.min_differing_pixels) continue;
-    a_wins += view_error_a < view_error_b;
-    b_wins += view_error_b < view_error_a;
-    error_a += view_error_a;
-    error_b += view_error_b;
-    differing += view_differing;
-  }
-  // Views that disagree leave it undecided.
-  if (differing < o.min_differing_pixels || (a_wins > 0 && b_wins > 0)) return std::nullopt;
   return std::make_pair(error_a, error_b);
 }
 
@@ -627,19 +536,15 @@ int LookAlikeContest(size_t best, const std::vector<double>& ncc, const std::vec
     }
     (*contested)[r] = (*contested)[best] = true;
     if (!references.rgb[champion] || !references.rgb[r]) return -1;
-    // Decided only when the comparison in the reference's pixels (by the margin) and the one
-    // at the view's resolution name the same winner.
-    const std::optional<std::pair<double, double>> in_reference =
-        ContestErrorsInReference(front, views, *references.rgb[champion], *references.rgb[r], o);
-    const std::optional<std::pair<double, double>> in_view =
-        ContestErrorsInView(front, views, *references.rgb[champion], *references.rgb[r], o);
-    if (!in_reference || !in_view) return -1;
-    const auto [own, other] = *in_reference;
-    const bool other_wins = other < (1 - o.lookalike_min_relative_margin) * own;
-    const bool own_wins = own < (1 - o.lookalike_min_relative_margin) * other;
-    if (!other_wins && !own_wins) return -1;
-    if (other_wins != (in_view->second < in_view->first)) return -1;
-    if (other_wins) champion = r;
+    const std::optional<std::pair<double, double>> errors =
+        ContestErrors(front, views, *references.rgb[champion], *references.rgb[r], o);
+    if (!errors) return -1;
+    const auto [own, other] = *errors;
+    if (other < (1 - o.lookalike_min_relative_margin) * own) {
+      champion = r;
+    } else if (!(own < (1 - o.lookalike_min_relative_margin) * other)) {
+      return -1;
+    }
   }
   return static_cast<int>(champion);
 }
@@ -677,20 +582,6 @@ FrontMatch MatchFront(const FrontProposal& proposal, const std::vector<FrontView
   }
   size_t best = static_cast<size_t>(std::max_element(ncc.begin(), ncc.end()) - ncc.begin());
   if (references.empty() || ncc[best] < -1) return out;
-  out.best = static_cast<int>(best);
-  out.ncc = ncc[best];
-  if (ncc[best] < options.min_ncc) return out;
-  // The rivals on the best one's refined front too: one left unrefined would lose by its
-  // edges, not its print (a3d-sim small's "Blender_Suzanne1" lost to its variant so).
-  for (size_t r = 0; r < references.size(); ++r) {
-    if (r == best || plain[r] < -1) continue;
-    const std::optional<double> value = MeanCorrelation(fronts[best], views, references[r], options, true, nullptr);
-    if (value && *value > ncc[r]) {
-      ncc[r] = *value;
-      fronts[r] = fronts[best];
-    }
-  }
-  best = static_cast<size_t>(std::max_element(ncc.begin(), ncc.end()) - ncc.begin());
   out.best = static_cast<int>(best);
   out.ncc = ncc[best];
   // References that (nearly) tie on the whole front are told apart where they differ.
