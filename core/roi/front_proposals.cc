@@ -10,6 +10,7 @@
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
+#include "core/roi/light_fit.h"
 #include "core/roi/placement_appearance.h"
 
 namespace a3d::roi {
@@ -121,16 +122,14 @@ std::optional<Plane> NextPlane(const std::vector<VerticalFace>& faces, const std
   plane.offset_m = offset_sum / area_sum;
   const double max_angle = std::max(4 * kAngleBinRad, o.max_normal_tilt_deg * kPi / 180);
   const double plane_angle = std::atan2(plane.normal.dot(e2), plane.normal.dot(e1));
-  double area = 0;
   for (size_t i = 0; i < faces.size(); ++i) {
     if (taken[i] || AngleDistance(faces[i].angle_rad, plane_angle) > max_angle ||
         std::abs(plane.normal.dot(faces[i].centroid) - plane.offset_m) > o.plane_tolerance_m) {
       continue;
     }
     plane.faces.push_back(static_cast<int>(i));
-    area += faces[i].area_m2;
   }
-  if (area < o.min_plane_area_m2 && plane.faces.empty()) return std::nullopt;
+  if (plane.faces.empty()) return std::nullopt;
   return plane;
 }
 
@@ -343,7 +342,6 @@ absl::StatusOr<std::vector<FrontProposal>> ProposeFronts(const TriangleMesh& mes
     std::optional<Plane> plane = NextPlane(faces, taken, e1, e2, options);
     if (!plane) break;
     for (int i : plane->faces) taken[i] = true;
-    if (plane->faces.empty()) break;
     ++local.planes;
     AddPlaneProposals(*plane, p, faces, mesh, up, options, &out, &local);
   }
@@ -363,13 +361,9 @@ Eigen::Vector3d MeanCameraUp(const std::vector<Rigid3d>& world_from_cameras) {
 namespace {
 
 double PolygonAreaPx(const std::vector<Eigen::Vector2d>& polygon) {
-  double twice = 0;
-  for (size_t i = 0; i < polygon.size(); ++i) {
-    const Eigen::Vector2d& a = polygon[i];
-    const Eigen::Vector2d& b = polygon[(i + 1) % polygon.size()];
-    twice += a.x() * b.y() - a.y() * b.x();
-  }
-  return std::abs(twice) / 2;
+  std::vector<cv::Point2f> points;
+  for (const Eigen::Vector2d& p : polygon) points.emplace_back(static_cast<float>(p.x()), static_cast<float>(p.y()));
+  return cv::contourArea(points);
 }
 
 // view_px = H * reference_px, in the view's image (a crop of the frame at crop_origin_px).
@@ -477,30 +471,7 @@ std::optional<std::pair<double, double>> ContestErrors(const FrontProposal& fron
     if (outline.size() < 3) continue;
     cv::Mat mask = cv::Mat::zeros(ref_a.size(), CV_8UC1);
     cv::fillConvexPoly(mask, outline, cv::Scalar(255));
-    auto fit = [&](const cv::Mat& ref, double* gain, double* offset) {
-      double n = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
-      for (int y = 0; y < ref.rows; ++y) {
-        const uint8_t* m = mask.ptr<uint8_t>(y);
-        const cv::Vec3b* pr = ref.ptr<cv::Vec3b>(y);
-        const cv::Vec3b* pw = warped.ptr<cv::Vec3b>(y);
-        for (int x = 0; x < ref.cols; ++x) {
-          if (!m[x]) continue;
-          for (int c = 0; c < 3; ++c) {
-            n += 1;
-            sx += pr[x][c];
-            sy += pw[x][c];
-            sxx += pr[x][c] * pr[x][c];
-            sxy += pr[x][c] * pw[x][c];
-          }
-        }
-      }
-      const double var = sxx - sx * sx / std::max(n, 1.0);
-      *gain = var > 1e-9 ? (sxy - sx * sy / n) / var : 1.0;
-      *offset = n > 0 ? (sy - *gain * sx) / n : 0.0;
-    };
-    double gain_a, offset_a, gain_b, offset_b;
-    fit(ref_a, &gain_a, &offset_a);
-    fit(ref_b, &gain_b, &offset_b);
+    const LightFit light_a = FitLight(ref_a, warped, mask), light_b = FitLight(ref_b, warped, mask);
     for (int y = 0; y < ref_a.rows; ++y) {
       const uint8_t* m = mask.ptr<uint8_t>(y);
       const cv::Vec3b* pa = ref_a.ptr<cv::Vec3b>(y);
@@ -513,8 +484,8 @@ std::optional<std::pair<double, double>> ContestErrors(const FrontProposal& fron
         if (difference < kDifferingLevels) continue;
         ++differing;
         for (int c = 0; c < 3; ++c) {
-          error_a += std::abs(gain_a * pa[x][c] + offset_a - pw[x][c]);
-          error_b += std::abs(gain_b * pb[x][c] + offset_b - pw[x][c]);
+          error_a += std::abs(light_a.gain * pa[x][c] + light_a.offset - pw[x][c]);
+          error_b += std::abs(light_b.gain * pb[x][c] + light_b.offset - pw[x][c]);
         }
       }
     }

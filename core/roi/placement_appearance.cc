@@ -103,35 +103,30 @@ std::optional<double> ReferenceCorrelation(const features::GrayImage& frame, con
   cv::warpPerspective(cv::Mat(reference.height, reference.width, CV_8UC1, cv::Scalar(255)), coverage, shift * h,
                       window.size(), cv::INTER_NEAREST, cv::BORDER_CONSTANT, 0);
   cv::bitwise_and(mask, coverage, mask);
-  cv::Mat frame_window = View(frame)(window);
+  cv::Mat frame_window;
   if (high_pass_sigma_px > 0) {
     warped = HighPassInside(warped, mask, high_pass_sigma_px);
-    frame_window = HighPassInside(frame_window, mask, high_pass_sigma_px);
+    frame_window = HighPassInside(View(frame)(window), mask, high_pass_sigma_px);
+  } else {
+    warped.convertTo(warped, CV_32F);
+    View(frame)(window).convertTo(frame_window, CV_32F);
   }
   double sum_a = 0, sum_b = 0, sum_aa = 0, sum_bb = 0, sum_ab = 0;
   int n = 0;
-  auto accumulate = [&](auto pixel_type) {
-    using Pixel = decltype(pixel_type);
-    for (int v = 0; v < window.height; ++v) {
-      const uint8_t* m = mask.ptr<uint8_t>(v);
-      const Pixel* a = warped.ptr<Pixel>(v);
-      const Pixel* b = frame_window.ptr<Pixel>(v);
-      for (int u = 0; u < window.width; ++u) {
-        if (!m[u]) continue;
-        const double x = a[u], y = b[u];
-        sum_a += x;
-        sum_b += y;
-        sum_aa += x * x;
-        sum_bb += y * y;
-        sum_ab += x * y;
-        ++n;
-      }
+  for (int v = 0; v < window.height; ++v) {
+    const uint8_t* m = mask.ptr<uint8_t>(v);
+    const float* a = warped.ptr<float>(v);
+    const float* b = frame_window.ptr<float>(v);
+    for (int u = 0; u < window.width; ++u) {
+      if (!m[u]) continue;
+      const double x = a[u], y = b[u];
+      sum_a += x;
+      sum_b += y;
+      sum_aa += x * x;
+      sum_bb += y * y;
+      sum_ab += x * y;
+      ++n;
     }
-  };
-  if (high_pass_sigma_px > 0) {
-    accumulate(float());
-  } else {
-    accumulate(uint8_t());
   }
   if (n < min_pixels) return std::nullopt;
   const double var_a = sum_aa - sum_a * sum_a / n, var_b = sum_bb - sum_b * sum_b / n;

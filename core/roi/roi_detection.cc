@@ -13,6 +13,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "core/roi/light_fit.h"
 
 namespace a3d::roi {
 namespace {
@@ -482,23 +483,7 @@ int RoiDetector::Impl::Contest(const RoiDetection& a, const RoiDetection& b, con
   // one gain and offset each for the light.
   cv::Mat warped, mask;
   WarpIntoReference(a.inliers >= b.inliers ? a : b, frame_rgb, &warped, &mask);
-  auto fit = [&](const cv::Mat& ref, double* gain, double* offset) {
-    double n = 0, sx = 0, sy = 0, sxx = 0, sxy = 0;
-    for (int y = 0; y < ref.rows; ++y)
-      for (int x = 0; x < ref.cols; ++x) {
-        if (mask.at<uint8_t>(y, x) < 255) continue;
-        for (int c = 0; c < 3; ++c) {
-          const double u = ref.at<cv::Vec3b>(y, x)[c], v = warped.at<cv::Vec3b>(y, x)[c];
-          n += 1; sx += u; sy += v; sxx += u * u; sxy += u * v;
-        }
-      }
-    const double var = sxx - sx * sx / std::max(n, 1.0);
-    *gain = var > 1e-9 ? (sxy - sx * sy / n) / var : 1.0;
-    *offset = n > 0 ? (sy - *gain * sx) / n : 0.0;
-  };
-  double gain_a, offset_a, gain_b, offset_b;
-  fit(ref_a, &gain_a, &offset_a);
-  fit(ref_b, &gain_b, &offset_b);
+  const LightFit light_a = FitLight(ref_a, warped, mask), light_b = FitLight(ref_b, warped, mask);
   double error_a = 0, error_b = 0;
   int differing = 0;
   for (int y = 0; y < ref_a.rows; ++y)
@@ -510,8 +495,8 @@ int RoiDetector::Impl::Contest(const RoiDetection& a, const RoiDetection& b, con
       if (difference < kDifferingPixelLevels) continue;
       ++differing;
       for (int c = 0; c < 3; ++c) {
-        error_a += std::abs(gain_a * pa[c] + offset_a - pw[c]);
-        error_b += std::abs(gain_b * pb[c] + offset_b - pw[c]);
+        error_a += std::abs(light_a.gain * pa[c] + light_a.offset - pw[c]);
+        error_b += std::abs(light_b.gain * pb[c] + light_b.offset - pw[c]);
       }
     }
   if (differing < kMinDifferingPixels) return 0;  // what tells them apart is not in view
