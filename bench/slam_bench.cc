@@ -93,6 +93,7 @@ int main(int argc, char** argv) {
   std::string scan_dir, reference, out_dir, errors_out, score_trajectory;
   double max_lost_fraction = -1;
   int repeats = 1, threads = 2, relocalization_min_inliers = -1, reinitialize_after = 0, global_ba_iterations = -1;
+  int relocalization_ransac_iterations = -1, relocalization_candidates = -1;
   double pass_association_radius_m = -1;
   bool no_loop_closure = false, no_global_ba = false, depth_odometry = false, no_pass_association = false;
   app.add_option("--scan", scan_dir, "Scan folder (TUM layout or image folders)")->required();
@@ -118,6 +119,10 @@ int main(int argc, char** argv) {
                  "Fraction of lost frames that fails the build (default: the builder's)");
   app.add_option("--relocalization-min-inliers", relocalization_min_inliers,
                  "Inliers a relocalization needs (default: the builder's)");
+  app.add_option("--relocalization-ransac-iterations", relocalization_ransac_iterations,
+                 "PnP RANSAC iterations per relocalization candidate (default: the builder's)");
+  app.add_option("--relocalization-candidates", relocalization_candidates,
+                 "Old keyframes the retrieval offers a lost frame (default: the builder's)");
   CLI11_PARSE(app, argc, argv);
 
   absl::StatusOr<a3d::RgbdScan> scan = a3d::ReadScan(scan_dir);
@@ -178,6 +183,8 @@ int main(int argc, char** argv) {
   options.reinitialize_after_lost_frames = reinitialize_after;
   if (max_lost_fraction >= 0) options.max_lost_fraction = max_lost_fraction;
   if (relocalization_min_inliers > 0) options.relocalization_min_inliers = relocalization_min_inliers;
+  if (relocalization_ransac_iterations > 0) options.relocalization_ransac_iterations = relocalization_ransac_iterations;
+  if (relocalization_candidates > 0) options.relocalization_candidates = relocalization_candidates;
 
   std::vector<double> fps;
   std::map<std::string, std::vector<double>> phase_ms_per_frame;

@@ -385,7 +385,7 @@ std::optional<Relocalization> Builder::Relocalize(const DecodedFrame& frame, con
   std::vector<int> candidates;
   if (vocabulary_ready_) {
     const features::BowVector bow = model_.vocabulary.Transform(features.descriptors);
-    for (const features::ImageQueryResult& result : model_.database.Query(bow, options_.loop_candidates)) {
+    for (const features::ImageQueryResult& result : model_.database.Query(bow, options_.relocalization_candidates)) {
       candidates.push_back(result.image_id);
     }
   }
@@ -398,12 +398,13 @@ std::optional<Relocalization> Builder::Relocalize(const DecodedFrame& frame, con
   // places (a relocalization once put the camera exactly one shelf section, 1 m, off), and a
   // later frame that sees more of the place decides.
   std::vector<Relocalization> accepted;
+  std::vector<Relocalization> refused;  // still rivals: a look-alike place explains the frame too
   const double lost_s = 1e-9 * static_cast<double>(scan_.frames[frame.frame_index].timestamp_ns - last_tracked_timestamp_ns_);
   const double max_jump_m = options_.relocalization_max_jump_m + options_.relocalization_max_speed_m_s * lost_s;
   for (int candidate : candidates) {
-    const std::optional<KeyframeMatchPose> found =
+    std::optional<KeyframeMatchPose> found =
         MatchToKeyframe(features.keypoints, features.descriptors, model_.keyframes[candidate],
-                        options_.relocalization_min_inliers, 200);
+                        options_.relocalization_min_inliers, options_.relocalization_ransac_iterations);
     if (!found) continue;
     const double jump_m = TranslationDistance(found->world_from_camera, last_world_from_camera_);
     // Made-up timestamps (image folders) say nothing about how far the camera can have gone.
@@ -412,15 +413,18 @@ std::optional<Relocalization> Builder::Relocalize(const DecodedFrame& frame, con
       A3D_LOG_DEBUG("model builder: frame {}: relocalization against keyframe {} refused ({} inliers, coverage {:.2f}, "
                     "jump {:.2f} m of {:.2f} allowed)",
                     frame.frame_index, candidate, found->inliers, found->coverage, jump_m, max_jump_m);
+      refused.push_back({candidate, *std::move(found)});
       continue;
     }
-    accepted.push_back({candidate, *found});
+    accepted.push_back({candidate, *std::move(found)});
   }
   if (accepted.empty()) return std::nullopt;
   const auto best = std::max_element(accepted.begin(), accepted.end(), [](const Relocalization& a, const Relocalization& b) {
     return a.match.inliers < b.match.inliers;
   });
-  for (const Relocalization& other : accepted) {
+  std::vector<Relocalization> rivals = std::move(refused);
+  rivals.insert(rivals.end(), accepted.begin(), accepted.end());
+  for (const Relocalization& other : rivals) {
     const double apart_m = TranslationDistance(other.match.world_from_camera, best->match.world_from_camera);
     const bool elsewhere =
         apart_m > options_.relocalization_ambiguity_m ||
@@ -838,6 +842,7 @@ std::optional<KeyframeMatchPose> Builder::MatchToKeyframe(const std::vector<feat
   found.coverage = box.isEmpty() ? 0 : box.volume() / (model_.camera.width * model_.camera.height);
   return found;
 }
+
 
 // The keyframes sharing a landmark with `keyframe_id`: already connected in the map, so a
 // loop to one of them would add nothing.

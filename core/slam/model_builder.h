@@ -24,8 +24,9 @@
 //  - Tracking loss: the frame is relocalized against candidate keyframes (retrieval, and the
 //    recent keyframes). Every candidate is tried (PnP RANSAC, then refinement from RANSAC's
 //    inliers); the one with the most inliers wins unless another places the camera elsewhere
-//    with nearly as many (look-alike places), and the jump from the last pose must be
-//    possible for a walking person. The new keyframe matches and bundle-adjusts with the map
+//    with nearly as many (look-alike places; a candidate refused for its jump or coverage
+//    still counts as such a rival), and the jump from the last pose must be possible for a
+//    walking person. The new keyframe matches and bundle-adjusts with the map
 //    around the keyframe it was found against. Optionally (reinitialize_after_lost_frames)
 //    a new map segment starts at the motion model's pose when that fails for a few frames,
 //    weakly linked in the pose graph so a later loop can correct it. Frames that cannot be
@@ -73,6 +74,14 @@ struct ModelBuilderOptions {
   double relocalization_ambiguity_m = 0.3;
   double relocalization_ambiguity_deg = 10;
   double relocalization_ambiguity_ratio = 0.6;
+  // PnP RANSAC iterations per candidate. On the eye-height scan 2000 ended a loss 7 frames
+  // sooner at 3.5x the relocalization time (docs/benchmarks.md): the near misses there lack
+  // inliers (44-46 of 50), not iterations.
+  int relocalization_ransac_iterations = 200;
+  // Old keyframes the retrieval offers when tracking is lost (the recent ones are tried too).
+  // The loop detector's 3 were too few: walking back along an aisle, 10 ended the eye-height
+  // scan's first loss 184 frames sooner, at the right place (docs/benchmarks.md).
+  int relocalization_candidates = 10;
   // After this many frames lost without relocalization, start a new map segment at the
   // motion model's pose (0: never; wait for relocalization). Off by default: on `paper` it
   // cut the lost frames from 9.7 % to 0.9 % but dead reckoning through the gaps put the
