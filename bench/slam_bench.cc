@@ -7,7 +7,7 @@
 //   build/bench/slam_bench --scan DIR [--reference TUM_FILE] [--repeats 1] [--no-loop-closure]
 //                          [--no-global-ba] [--no-pass-association] [--global-ba-iterations N]
 //                          [--threads 2] [--out MODEL_DIR]
-//                          [--relocalization-min-inliers N] [--depth-odometry] [--reinitialize-after N]
+//                          [--relocalization-min-inliers N] [--no-depth-odometry] [--reinitialize-after N]
 //                          [--max-lost-fraction F] [--errors-out CSV]
 //   build/bench/slam_bench --scan DIR --reference TUM_FILE --score-trajectory MODEL/trajectory.txt
 //                          [--errors-out CSV]
@@ -93,9 +93,10 @@ int main(int argc, char** argv) {
   std::string scan_dir, reference, out_dir, errors_out, score_trajectory;
   double max_lost_fraction = -1;
   int repeats = 1, threads = 2, relocalization_min_inliers = -1, reinitialize_after = 0, global_ba_iterations = -1;
-  int relocalization_ransac_iterations = -1, relocalization_candidates = -1;
+  int relocalization_ransac_iterations = -1, relocalization_candidates = -1, min_tracked_inliers = -1;
+  double depth_below_coverage = -1;
   double pass_association_radius_m = -1;
-  bool no_loop_closure = false, no_global_ba = false, depth_odometry = false, no_pass_association = false;
+  bool no_loop_closure = false, no_global_ba = false, no_depth_odometry = false, no_pass_association = false;
   app.add_option("--scan", scan_dir, "Scan folder (TUM layout or image folders)")->required();
   app.add_option("--reference", reference, "TUM trajectory to score against (default: the scan's own trajectory)");
   app.add_option("--repeats", repeats, "Builds to run; fps are medians")->check(CLI::Range(1, 20));
@@ -107,7 +108,7 @@ int main(int argc, char** argv) {
   app.add_option("--pass-association-radius-m", pass_association_radius_m,
                  "Camera centres at most this far apart are matched as passes through one place (default: the builder's)");
   app.add_option("--global-ba-iterations", global_ba_iterations, "Iterations of the final global BA (default: the builder's)");
-  app.add_flag("--depth-odometry", depth_odometry, "Bridge texture-poor frames with depth ICP (experimental)");
+  app.add_flag("--no-depth-odometry", no_depth_odometry, "Do not bridge texture-poor frames with depth ICP");
   app.add_option("--reinitialize-after", reinitialize_after,
                  "Start a new map segment after N lost frames (experimental; 0: never)");
   app.add_option("--out", out_dir, "Write the (last) model here");
@@ -123,6 +124,10 @@ int main(int argc, char** argv) {
                  "PnP RANSAC iterations per relocalization candidate (default: the builder's)");
   app.add_option("--relocalization-candidates", relocalization_candidates,
                  "Old keyframes the retrieval offers a lost frame (default: the builder's)");
+  app.add_option("--min-tracked-inliers", min_tracked_inliers,
+                 "Followed landmarks a tracked pose needs; fewer is lost or depth-tracked (default: the builder's)");
+  app.add_option("--depth-odometry-below-coverage", depth_below_coverage,
+                 "Depth odometry replaces a flow pose whose landmarks cover less of the image (default: the builder's)");
   CLI11_PARSE(app, argc, argv);
 
   absl::StatusOr<a3d::RgbdScan> scan = a3d::ReadScan(scan_dir);
@@ -179,12 +184,14 @@ int main(int argc, char** argv) {
   if (global_ba_iterations > 0) options.global_ba_iterations = global_ba_iterations;
   if (pass_association_radius_m > 0) options.pass_association_radius_m = pass_association_radius_m;
   options.threads = threads;
-  options.depth_odometry = depth_odometry;
+  options.depth_odometry = !no_depth_odometry;
   options.reinitialize_after_lost_frames = reinitialize_after;
   if (max_lost_fraction >= 0) options.max_lost_fraction = max_lost_fraction;
   if (relocalization_min_inliers > 0) options.relocalization_min_inliers = relocalization_min_inliers;
   if (relocalization_ransac_iterations > 0) options.relocalization_ransac_iterations = relocalization_ransac_iterations;
   if (relocalization_candidates > 0) options.relocalization_candidates = relocalization_candidates;
+  if (min_tracked_inliers > 0) options.min_tracked_inliers = min_tracked_inliers;
+  if (depth_below_coverage >= 0) options.depth_odometry_below_coverage = depth_below_coverage;
 
   std::vector<double> fps;
   std::map<std::string, std::vector<double>> phase_ms_per_frame;

@@ -28,4 +28,8 @@ a3d_module(NAME slam
   SOURCES depth_odometry.cc frame_source.cc model_builder.cc
   PUBLIC_DEPS a3d_slam_model a3d_slam_optimization a3d_features a3d_scan a3d_util
   PRIVATE_DEPS opencv_core opencv_video opencv_calib3d)
+a3d_test(NAME slam_depth_odometry_test
+  SOURCES depth_odometry_test.cc
+  DEPS a3d_slam a3d_camera)
+
 # slam_model_builder_test is defined in core/CMakeLists.txt (it needs a3d_sim and a3d_eval).

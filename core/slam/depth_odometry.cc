@@ -57,6 +57,8 @@ DepthOdometryResult AlignDepth(const features::DepthImage& previous, const featu
   if (result.points < options.min_inliers) return result;
 
   Rigid3d previous_from_current = predicted_previous_from_current;
+  // [w, v] of the estimate relative to the prediction, summed over the small updates.
+  Eigen::Matrix<double, 6, 1> deviation_from_prediction = Eigen::Matrix<double, 6, 1>::Zero();
   for (int iteration = 0; iteration < options.max_iterations; ++iteration) {
     Eigen::Matrix<double, 6, 6> normal_matrix = Eigen::Matrix<double, 6, 6>::Zero();
     Eigen::Matrix3d normal_spread = Eigen::Matrix3d::Zero();
@@ -90,12 +92,15 @@ DepthOdometryResult AlignDepth(const features::DepthImage& previous, const featu
     // translation the depth cannot see; the damping would fill it in from the prediction,
     // which is a guess, so such a view does not count as tracked.
     result.normal_spread = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(normal_spread / inliers).eigenvalues()(0);
-    // The prior keeps directions the geometry leaves free near the prediction: a damping of
-    // the update scaled to the data (trace / 6), i.e. Levenberg-Marquardt toward no change.
-    const double damping = options.prior_weight * normal_matrix.trace() / 6.0;
-    normal_matrix.diagonal().array() += damping;
+    // The prior keeps directions the geometry leaves free near the prediction: a quadratic
+    // pull of the whole deviation from it (not only of this step, which would let the pose
+    // slide a little further every iteration), scaled to the data (trace / 6).
+    const double prior = options.prior_weight * normal_matrix.trace() / 6.0;
+    normal_matrix.diagonal().array() += prior;
+    rhs -= prior * deviation_from_prediction;
     const Eigen::Matrix<double, 6, 1> delta = normal_matrix.ldlt().solve(rhs);
     if (!delta.allFinite()) return result;
+    deviation_from_prediction += delta;
     const Eigen::Vector3d w = delta.head<3>(), v = delta.tail<3>();
     const double angle = w.norm();
     const Eigen::Quaterniond dq = angle > 1e-12 ? Eigen::Quaterniond(Eigen::AngleAxisd(angle, w / angle))

@@ -236,6 +236,7 @@ class Builder {
   int relocalized_against_ = -1;  // while the keyframe of a relocalization is made
   int last_keyframe_inliers_ = 0;
   int last_tracked_inliers_ = 0;
+  double last_tracked_coverage_ = 0;  // bounding box of the followed inliers / image area
 };
 
 Eigen::Vector2d Builder::Normalize(const Eigen::Vector2d& pixel) const {
@@ -348,10 +349,14 @@ std::optional<Rigid3d> Builder::TrackByFlow(const DecodedFrame& frame, const Rig
                   refined.ok() ? "" : absl::StrCat(" (", refined.status().message(), ")"));
     return std::nullopt;
   }
+  Eigen::AlignedBox2f box;
   for (size_t i = 0; i < followed.size(); ++i) {
-    if (refined->inlier[i]) tracked_.push_back(followed[i]);
+    if (!refined->inlier[i]) continue;
+    box.extend(Eigen::Vector2f(followed[i].pixel.x, followed[i].pixel.y));
+    tracked_.push_back(followed[i]);
   }
   last_tracked_inliers_ = refined->num_inliers;
+  last_tracked_coverage_ = box.isEmpty() ? 0 : box.volume() / (model_.camera.width * model_.camera.height);
   return refined->world_from_camera;
 }
 
@@ -458,8 +463,12 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
   }
   const Rigid3d predicted = last_world_from_camera_ * velocity_;
   std::optional<Rigid3d> pose = TrackByFlow(frame, predicted);
+  // A few followed points, or points bunched in a corner of the image (a blank shelf end),
+  // fix the pose poorly; where the depth has shape it does better.
+  const bool weak_flow = pose && (last_tracked_inliers_ < options_.depth_odometry_below_inliers ||
+                                  last_tracked_coverage_ < options_.depth_odometry_below_coverage);
   bool by_depth = false;
-  if (!pose && options_.depth_odometry && last_frame_tracked_ && !previous_depth_.depth_m.empty()) {
+  if ((!pose || weak_flow) && options_.depth_odometry && last_frame_tracked_ && !previous_depth_.depth_m.empty()) {
     // Too little texture to follow: align the depth to the last tracked frame instead, and
     // make this a keyframe so SIFT re-anchors it in the map where it can.
     auto scope = times_.Measure("depth_odometry");
@@ -467,7 +476,17 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
     A3D_LOG_DEBUG("model builder: frame {}: depth odometry {} ({} of {} points, rms {:.4f} m, normal spread {:.3f})",
                   frame.frame_index, aligned.ok ? "tracked" : "failed", aligned.inliers, aligned.points, aligned.rms_m,
                   aligned.normal_spread);
-    if (aligned.ok) {
+    // A handheld scanner cannot leave the motion model's prediction by much within one frame
+    // interval; an alignment that does slid along a surface or locked onto the wrong one.
+    const bool near_prediction =
+        TranslationDistance(aligned.previous_from_current, velocity_) <= options_.depth_odometry_max_deviation_m &&
+        RotationDistanceDeg(aligned.previous_from_current, velocity_) <= options_.depth_odometry_max_deviation_deg;
+    if (aligned.ok && !near_prediction) {
+      A3D_LOG_DEBUG("model builder: frame {}: depth odometry refused, {:.3f} m / {:.2f} deg from the prediction",
+                    frame.frame_index, TranslationDistance(aligned.previous_from_current, velocity_),
+                    RotationDistanceDeg(aligned.previous_from_current, velocity_));
+    }
+    if (aligned.ok && near_prediction) {
       pose = last_world_from_camera_ * aligned.previous_from_current;
       by_depth = true;
       ++depth_tracked_frames_;
@@ -477,8 +496,15 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
     RememberDepth(frame);
     if (by_depth || NeedKeyframe(frame.frame_index, *pose)) {
       A3D_ASSIGN_OR_RETURN(features::FrameFeatures features, Sift(frame));
-      const int keyframe = CreateKeyframe(frame, std::move(features), *pose);
-      pose = model_.keyframes[keyframe].world_from_camera;
+      // A keyframe of a few keypoints is held by few landmarks, and bundle adjustment can
+      // move it far (a blank shelf end); such a depth-tracked frame stays a plain frame and
+      // the alignment goes on from it.
+      const int with_depth = static_cast<int>(std::count_if(features.keypoints.begin(), features.keypoints.end(),
+                                                            [](const features::Keypoint& k) { return k.depth_m > 0; }));
+      if (!by_depth || with_depth >= options_.depth_odometry_keyframe_min_keypoints) {
+        const int keyframe = CreateKeyframe(frame, std::move(features), *pose);
+        pose = model_.keyframes[keyframe].world_from_camera;
+      }
     }
     RecordFrame(frame, *pose);
     return absl::OkStatus();
@@ -765,6 +791,7 @@ absl::Status Builder::RunBundleAdjustment(const std::vector<int>& variable_keyfr
     }
   }
   if (problem.observations.empty()) return absl::OkStatus();
+  HoldUnanchoredGroups(keyframe_of_pose, &problem);
   BundleAdjustmentOptions ba = options_.bundle_adjustment;
   ba.residuals.focal_px = focal_px_;
   ba.max_iterations = max_iterations;
@@ -901,8 +928,11 @@ absl::Status Builder::DetectAndCloseLoop(int keyframe_id, const features::BowVec
       verified = VerifyLoop(keyframe_id, candidate.image_id);
     }
     if (!verified) continue;
-    A3D_LOG_INFO("model builder: loop closed between keyframes {} and {} ({} inliers, score {:.3f})", keyframe_id,
-                 candidate.image_id, verified->second.size(), candidate.score);
+    const Rigid3d& tracked = model_.keyframes[keyframe_id].world_from_camera;
+    A3D_LOG_INFO("model builder: loop closed between keyframes {} and {} ({} inliers, score {:.3f}, correction {:.3f} m / "
+                 "{:.2f} deg)",
+                 keyframe_id, candidate.image_id, verified->second.size(), candidate.score,
+                 TranslationDistance(verified->first, tracked), RotationDistanceDeg(verified->first, tracked));
     return CloseLoop(keyframe_id, candidate.image_id, verified->first, verified->second);
   }
   return absl::OkStatus();

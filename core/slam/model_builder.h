@@ -59,10 +59,23 @@ struct ModelBuilderOptions {
   int klt_pyramid_levels = 3;
   int min_tracked_inliers = 15;   // fewer: tracking is lost (with depth residuals 15 fix a pose)
   PoseRefinementOptions tracking_refinement;
-  // Frame-to-frame depth ICP where the flow fails (depth_odometry.h). Off by default: on a
-  // turn in front of a bare wall corner it tracked with a plausible residual but a wrong
-  // heading (docs/benchmarks.md), which relocalization then cannot undo.
-  bool depth_odometry = false;
+  // Frame-to-frame depth ICP where the flow fails or is weak (depth_odometry.h): the blank
+  // shelf ends and end walls where a scan turns around. It was off by default while it could
+  // track a turn in front of a bare wall corner with a plausible residual but a wrong
+  // heading; an alignment must now stay near the motion model's prediction, and a weakly
+  // anchored keyframe cannot drift in bundle adjustment (HoldUnanchoredGroups). On `paper`
+  // it poses the 8.4 % of frames that were lost (docs/benchmarks.md).
+  bool depth_odometry = true;
+  // With depth odometry on, it also replaces a tracked pose from fewer followed landmarks
+  // than this, or whose landmarks cover less than this share of the image (bounding box),
+  // when the depth aligns; otherwise that pose is kept.
+  int depth_odometry_below_inliers = 40;
+  double depth_odometry_below_coverage = 0.15;
+  // A depth alignment further than this from the motion model's prediction is refused.
+  double depth_odometry_max_deviation_m = 0.05;
+  double depth_odometry_max_deviation_deg = 3;
+  // A depth-tracked frame becomes a keyframe only with this many SIFT keypoints with depth.
+  int depth_odometry_keyframe_min_keypoints = 50;
   // Relocalization after a loss: stricter than tracking, because repeated packages make
   // look-alike places; the pose may not jump further than the camera can have moved.
   int relocalization_min_inliers = 50;
@@ -113,7 +126,10 @@ struct ModelBuilderOptions {
   int loop_cooldown_keyframes = 5;       // no detection this soon after a closed loop
   int loop_min_inliers = 60;
   double loop_min_coverage = 0.15;       // inliers' bounding box / image area
-  double loop_max_correction_m = 1.0;    // larger jumps are taken for look-alike places
+  // Larger jumps are taken for look-alike places: shelf sections repeat every metre, and on
+  // the eye-height scan loops 0.94-0.96 m off were closed under the old 1.0 m (the drift
+  // without loop closure on `paper` is under 0.09 m).
+  double loop_max_correction_m = 0.5;
   double loop_max_correction_deg = 20;
   double loop_max_correction_after_gap_m = 2.0;   // when a new segment lies inside the loop
   double loop_max_correction_after_gap_deg = 45;

@@ -2,6 +2,7 @@
 
 #include <array>
 #include <cmath>
+#include <numeric>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -630,6 +631,33 @@ absl::StatusOr<PoseGraphReport> OptimizePoseGraph(std::vector<Rigid3d>* world_fr
   report.final_cost = summary.final_cost;
   report.iterations = Iterations(summary);
   return report;
+}
+
+// Union-find over the poses, joined by the points they observe together.
+void HoldUnanchoredGroups(const std::vector<int>& order, BundleAdjustmentProblem* problem) {
+  const int poses = static_cast<int>(problem->world_from_camera.size());
+  std::vector<int> parent(static_cast<size_t>(poses));
+  std::iota(parent.begin(), parent.end(), 0);
+  auto root = [&](int pose) {
+    while (parent[pose] != pose) pose = parent[pose] = parent[parent[pose]];
+    return pose;
+  };
+  std::vector<int> first_pose_of_point(problem->points_world.size(), -1);
+  for (const BundleAdjustmentProblem::Observation& o : problem->observations) {
+    int& first = first_pose_of_point[o.point];
+    if (first < 0) first = o.pose;
+    else parent[root(o.pose)] = root(first);
+  }
+  std::vector<bool> anchored(static_cast<size_t>(poses), false);
+  std::vector<int> oldest(static_cast<size_t>(poses), -1);
+  for (int pose = 0; pose < poses; ++pose) {
+    const int group = root(pose);
+    if (problem->pose_fixed[pose]) anchored[group] = true;
+    if (oldest[group] < 0 || order[pose] < order[oldest[group]]) oldest[group] = pose;
+  }
+  for (int pose = 0; pose < poses; ++pose) {
+    if (root(pose) == pose && !anchored[pose]) problem->pose_fixed[oldest[pose]] = true;
+  }
 }
 
 }  // namespace a3d::slam

@@ -94,6 +94,12 @@ struct BundleAdjustmentReport {
   std::vector<double> depth_error_sigmas;
 };
 
+// Variable poses that share no point, directly or through each other, with a fixed pose can
+// move as a group without changing a residual (a keyframe made where nothing of the map was
+// in view, and the ones after it); a solver then drifts them off. The pose of each such group
+// with the smallest `order` (one value per pose: the keyframe id, say) is made fixed.
+void HoldUnanchoredGroups(const std::vector<int>& order, BundleAdjustmentProblem* problem);
+
 // Optimizes the non-fixed poses and every point in place. InvalidArgument for indices out of
 // range or mismatched sizes. Points seen by no observation are left unchanged.
 absl::StatusOr<BundleAdjustmentReport> BundleAdjust(BundleAdjustmentProblem* problem,

@@ -531,5 +531,24 @@ TEST(OptimizePoseGraph, RejectsBadNodeIndices) {
             absl::StatusCode::kInvalidArgument);
 }
 
+// Poses 0-1 share a point with the fixed pose 2; poses 3-4 (keyframes 7 and 5) share points
+// only with each other, so they could slide together, and the older one is held. Pose 5 sees
+// nothing and is held too.
+TEST(HoldUnanchoredGroups, HoldsTheOldestPoseOfEachGroupWithoutAFixedPose) {
+  BundleAdjustmentProblem problem;
+  problem.world_from_camera.assign(6, Rigid3d::Identity());
+  problem.pose_fixed = {false, false, true, false, false, false};
+  problem.points_world.assign(3, Eigen::Vector3d(0, 0, 1));
+  auto observe = [&](int pose, int point) { problem.observations.push_back({pose, point, {}}); };
+  observe(0, 0);
+  observe(1, 0);
+  observe(1, 1);
+  observe(2, 1);
+  observe(3, 2);
+  observe(4, 2);
+  HoldUnanchoredGroups({10, 11, 1, 7, 5, 12}, &problem);
+  EXPECT_THAT(problem.pose_fixed, ::testing::ElementsAre(false, false, true, false, true, true));
+}
+
 }  // namespace
 }  // namespace a3d::slam
