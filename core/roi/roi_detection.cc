@@ -131,27 +131,10 @@ std::vector<Eigen::Vector2d> ClippedPolygon(const std::array<Eigen::Vector2d, 4>
 // Pearson correlation of the reference's and the warped frame's RGB values inside the mask:
 // one gain and offset for all channels, so lighting is absorbed but a hue shift is not.
 double AppearanceScore(const cv::Mat& reference_rgb, const cv::Mat& warped_rgb, const cv::Mat& mask) {
-  double n = 0, sa = 0, sb = 0, saa = 0, sbb = 0, sab = 0;
-  for (int y = 0; y < reference_rgb.rows; ++y) {
-    const cv::Vec3b* a = reference_rgb.ptr<cv::Vec3b>(y);
-    const cv::Vec3b* b = warped_rgb.ptr<cv::Vec3b>(y);
-    const uint8_t* m = mask.ptr<uint8_t>(y);
-    for (int x = 0; x < reference_rgb.cols; ++x) {
-      if (m[x] < 255) continue;
-      for (int c = 0; c < 3; ++c) {
-        const double va = a[x][c], vb = b[x][c];
-        n += 1;
-        sa += va;
-        sb += vb;
-        saa += va * va;
-        sbb += vb * vb;
-        sab += va * vb;
-      }
-    }
-  }
-  if (n < 30) return 0.0;
-  const double cov = sab - sa * sb / n;
-  const double var_a = saa - sa * sa / n, var_b = sbb - sb * sb / n;
+  const RgbPairSums s = SumRgbPairs(reference_rgb, warped_rgb, mask, /*min_mask=*/255);
+  if (s.n < 30) return 0.0;
+  const double cov = s.suv - s.su * s.sv / s.n;
+  const double var_a = s.suu - s.su * s.su / s.n, var_b = s.svv - s.sv * s.sv / s.n;
   if (var_a <= 1e-9 || var_b <= 1e-9) return 0.0;
   return std::clamp(cov / std::sqrt(var_a * var_b), 0.0, 1.0);
 }

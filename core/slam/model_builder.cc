@@ -29,6 +29,11 @@ using Clock = std::chrono::steady_clock;
 // Landmarks nearer than this to the camera plane are not projected (behind or too close).
 constexpr double kMinProjectionDepthM = 0.05;
 
+int KeypointsWithDepth(const std::vector<features::Keypoint>& keypoints) {
+  return static_cast<int>(
+      std::count_if(keypoints.begin(), keypoints.end(), [](const features::Keypoint& k) { return k.depth_m > 0; }));
+}
+
 double SecondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
@@ -276,8 +281,7 @@ absl::StatusOr<features::FrameFeatures> Builder::Sift(const DecodedFrame& frame)
 bool Builder::Initialize(const DecodedFrame& frame) {
   absl::StatusOr<features::FrameFeatures> features = Sift(frame);
   if (!features.ok()) return false;
-  const int with_depth = static_cast<int>(std::count_if(features->keypoints.begin(), features->keypoints.end(),
-                                                        [](const features::Keypoint& k) { return k.depth_m > 0; }));
+  const int with_depth = KeypointsWithDepth(features->keypoints);
   if (with_depth < std::max(options_.min_tracked_inliers, 100)) return false;
   CreateKeyframe(frame, std::move(*features), Rigid3d::Identity());
   velocity_ = Rigid3d::Identity();
@@ -402,8 +406,10 @@ std::optional<Relocalization> Builder::Relocalize(const DecodedFrame& frame, con
   // places the camera elsewhere with nearly as many: repeated packages make look-alike
   // places (a relocalization once put the camera exactly one shelf section, 1 m, off), and a
   // later frame that sees more of the place decides.
-  std::vector<Relocalization> accepted;
-  std::vector<Relocalization> refused;  // still rivals: a look-alike place explains the frame too
+  // Every pose a candidate gave; one refused for its jump or coverage is still a rival, since
+  // a look-alike place explains the frame too.
+  std::vector<Relocalization> placed;
+  std::vector<bool> acceptable;
   const double lost_s = 1e-9 * static_cast<double>(scan_.frames[frame.frame_index].timestamp_ns - last_tracked_timestamp_ns_);
   const double max_jump_m = options_.relocalization_max_jump_m + options_.relocalization_max_speed_m_s * lost_s;
   for (int candidate : candidates) {
@@ -418,18 +424,19 @@ std::optional<Relocalization> Builder::Relocalize(const DecodedFrame& frame, con
       A3D_LOG_DEBUG("model builder: frame {}: relocalization against keyframe {} refused ({} inliers, coverage {:.2f}, "
                     "jump {:.2f} m of {:.2f} allowed)",
                     frame.frame_index, candidate, found->inliers, found->coverage, jump_m, max_jump_m);
-      refused.push_back({candidate, *std::move(found)});
+      placed.push_back({candidate, *std::move(found)});
+      acceptable.push_back(false);
       continue;
     }
-    accepted.push_back({candidate, *std::move(found)});
+    placed.push_back({candidate, *std::move(found)});
+    acceptable.push_back(true);
   }
-  if (accepted.empty()) return std::nullopt;
-  const auto best = std::max_element(accepted.begin(), accepted.end(), [](const Relocalization& a, const Relocalization& b) {
-    return a.match.inliers < b.match.inliers;
-  });
-  std::vector<Relocalization> rivals = std::move(refused);
-  rivals.insert(rivals.end(), accepted.begin(), accepted.end());
-  for (const Relocalization& other : rivals) {
+  const Relocalization* best = nullptr;
+  for (size_t i = 0; i < placed.size(); ++i) {
+    if (acceptable[i] && (!best || placed[i].match.inliers > best->match.inliers)) best = &placed[i];
+  }
+  if (!best) return std::nullopt;
+  for (const Relocalization& other : placed) {
     const double apart_m = TranslationDistance(other.match.world_from_camera, best->match.world_from_camera);
     const bool elsewhere =
         apart_m > options_.relocalization_ambiguity_m ||
@@ -499,8 +506,7 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
       // A keyframe of a few keypoints is held by few landmarks, and bundle adjustment can
       // move it far (a blank shelf end); such a depth-tracked frame stays a plain frame and
       // the alignment goes on from it.
-      const int with_depth = static_cast<int>(std::count_if(features.keypoints.begin(), features.keypoints.end(),
-                                                            [](const features::Keypoint& k) { return k.depth_m > 0; }));
+      const int with_depth = KeypointsWithDepth(features.keypoints);
       if (!by_depth || with_depth >= options_.depth_odometry_keyframe_min_keypoints) {
         const int keyframe = CreateKeyframe(frame, std::move(features), *pose);
         pose = model_.keyframes[keyframe].world_from_camera;
@@ -550,8 +556,7 @@ bool Builder::ReinitializeSegment(const DecodedFrame& frame, features::FrameFeat
   if (options_.reinitialize_after_lost_frames <= 0 || lost_frames < options_.reinitialize_after_lost_frames) {
     return false;
   }
-  const int with_depth = static_cast<int>(std::count_if(features->keypoints.begin(), features->keypoints.end(),
-                                                        [](const features::Keypoint& k) { return k.depth_m > 0; }));
+  const int with_depth = KeypointsWithDepth(features->keypoints);
   if (with_depth < std::max(options_.min_tracked_inliers, 100)) return false;
   Rigid3d dead_reckoned = last_world_from_camera_;
   for (int i = 0; i < lost_frames; ++i) dead_reckoned = dead_reckoned * velocity_;
