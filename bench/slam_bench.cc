@@ -94,9 +94,11 @@ int main(int argc, char** argv) {
   double max_lost_fraction = -1;
   int repeats = 1, threads = 2, relocalization_min_inliers = -1, reinitialize_after = 0, global_ba_iterations = -1;
   int relocalization_ransac_iterations = -1, relocalization_candidates = -1, min_tracked_inliers = -1;
-  double depth_below_coverage = -1;
+  double depth_below_coverage = -1, loop_rotation_only_min_deg = -1;
   double pass_association_radius_m = -1;
   bool no_loop_closure = false, no_global_ba = false, no_depth_odometry = false, no_pass_association = false;
+  int coast_max_frames = -1;
+  bool check_far_flow = false;
   app.add_option("--scan", scan_dir, "Scan folder (TUM layout or image folders)")->required();
   app.add_option("--reference", reference, "TUM trajectory to score against (default: the scan's own trajectory)");
   app.add_option("--repeats", repeats, "Builds to run; fps are medians")->check(CLI::Range(1, 20));
@@ -109,6 +111,8 @@ int main(int argc, char** argv) {
                  "Camera centres at most this far apart are matched as passes through one place (default: the builder's)");
   app.add_option("--global-ba-iterations", global_ba_iterations, "Iterations of the final global BA (default: the builder's)");
   app.add_flag("--no-depth-odometry", no_depth_odometry, "Do not bridge texture-poor frames with depth ICP");
+  app.add_option("--coast-max-frames", coast_max_frames,
+                 "Frames in a row that weak flow far from the prediction is replaced by it; 0: never (default: the builder's)");
   app.add_option("--reinitialize-after", reinitialize_after,
                  "Start a new map segment after N lost frames (experimental; 0: never)");
   app.add_option("--out", out_dir, "Write the (last) model here");
@@ -128,6 +132,10 @@ int main(int argc, char** argv) {
                  "Followed landmarks a tracked pose needs; fewer is lost or depth-tracked (default: the builder's)");
   app.add_option("--depth-odometry-below-coverage", depth_below_coverage,
                  "Depth odometry replaces a flow pose whose landmarks cover less of the image (default: the builder's)");
+  app.add_option("--loop-rotation-only-min-deg", loop_rotation_only_min_deg,
+                 "Turn from which a loop too large to be drift corrects the heading only; 0: never (default: the builder's)");
+  app.add_flag("--check-far-flow", check_far_flow,
+               "Ask the depth also when a well-spread flow pose is far from the prediction (experimental)");
   CLI11_PARSE(app, argc, argv);
 
   absl::StatusOr<a3d::RgbdScan> scan = a3d::ReadScan(scan_dir);
@@ -185,6 +193,9 @@ int main(int argc, char** argv) {
   if (pass_association_radius_m > 0) options.pass_association_radius_m = pass_association_radius_m;
   options.threads = threads;
   options.depth_odometry = !no_depth_odometry;
+  if (coast_max_frames >= 0) options.coast_max_frames = coast_max_frames;
+  options.check_flow_against_prediction = check_far_flow;
+  if (loop_rotation_only_min_deg >= 0) options.loop_rotation_only_min_deg = loop_rotation_only_min_deg;
   options.reinitialize_after_lost_frames = reinitialize_after;
   if (max_lost_fraction >= 0) options.max_lost_fraction = max_lost_fraction;
   if (relocalization_min_inliers > 0) options.relocalization_min_inliers = relocalization_min_inliers;

@@ -22,6 +22,29 @@
 #include "core/util/status.h"
 
 namespace a3d::slam {
+
+LoopCorrection ClassifyLoopCorrection(double translation_m, double rotation_deg, bool across_gap,
+                                      const ModelBuilderOptions& options) {
+  const double max_m = across_gap ? options.loop_max_correction_after_gap_m : options.loop_max_correction_m;
+  const double max_deg = across_gap ? options.loop_max_correction_after_gap_deg : options.loop_max_correction_deg;
+  if (translation_m <= max_m && rotation_deg <= max_deg) return LoopCorrection::kFull;
+  const bool turned = options.loop_rotation_only_min_deg > 0 && rotation_deg >= options.loop_rotation_only_min_deg &&
+                      rotation_deg <= options.loop_max_correction_deg;
+  return turned && !across_gap ? LoopCorrection::kRotationOnly : LoopCorrection::kRefused;
+}
+
+bool NearPrediction(const Rigid3d& world_from_camera, const Rigid3d& predicted_world_from_camera,
+                    const ModelBuilderOptions& options) {
+  return TranslationDistance(world_from_camera, predicted_world_from_camera) <= options.depth_odometry_max_deviation_m &&
+         RotationDistanceDeg(world_from_camera, predicted_world_from_camera) <= options.depth_odometry_max_deviation_deg;
+}
+
+bool ShouldCoast(const Rigid3d& flow_world_from_camera, bool weak_flow, bool replaced_by_depth,
+                 const Rigid3d& predicted_world_from_camera, int coasted_in_a_row, const ModelBuilderOptions& options) {
+  return weak_flow && !replaced_by_depth && coasted_in_a_row < options.coast_max_frames &&
+         !NearPrediction(flow_world_from_camera, predicted_world_from_camera, options);
+}
+
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -82,6 +105,13 @@ struct LoopConstraint {
   int new_keyframe = 0;
   Rigid3d old_from_new;
   int inliers = 0;
+  bool rotation_only = false;  // the heading behind a look-alike shift: the translation is free
+};
+
+struct VerifiedLoop {
+  Rigid3d corrected_world_from_new;
+  std::vector<std::pair<int, int>> keypoint_landmark_matches;
+  LoopCorrection kind = LoopCorrection::kFull;
 };
 
 struct Gap {
@@ -182,9 +212,8 @@ class Builder {
   // Loop closure.
   absl::Status UpdateRetrieval(int keyframe_id);
   absl::Status DetectAndCloseLoop(int keyframe_id, const features::BowVector& bow);
-  std::optional<std::pair<Rigid3d, std::vector<std::pair<int, int>>>> VerifyLoop(int new_kf, int old_kf);
-  absl::Status CloseLoop(int new_kf, int old_kf, const Rigid3d& corrected_world_from_new,
-                         const std::vector<std::pair<int, int>>& keypoint_landmark_matches);
+  std::optional<VerifiedLoop> VerifyLoop(int new_kf, int old_kf);
+  absl::Status CloseLoop(int new_kf, int old_kf, const VerifiedLoop& loop);
   void FuseLandmark(int keep, int remove);
   void MergeMatchedLandmarks(int keyframe_id, const std::vector<std::pair<int, int>>& keypoint_landmark_matches);
 
@@ -222,6 +251,12 @@ class Builder {
   int relocalizations_ = 0;
   std::pair<int, int> pass_associations_{0, 0};  // keyframes matched to other passes, matches
   int depth_tracked_frames_ = 0;
+  int coasted_frames_ = 0;        // in a row, on the motion model's prediction
+  int coasted_frames_total_ = 0;
+  // Path length tracked by depth odometry so far, and its value when each keyframe was made:
+  // between two keyframes, the difference is how far the map went without landmarks.
+  double depth_bridged_m_ = 0;
+  std::vector<double> depth_bridged_m_at_keyframe_;
   std::set<int> segment_starts_;  // keyframes that began a segment after a loss
   std::set<int> relocalized_keyframes_;  // keyframes made where a relocalization ended a gap
   features::DepthImage previous_depth_;  // of the last tracked frame, for depth odometry
@@ -474,8 +509,13 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
   // fix the pose poorly; where the depth has shape it does better.
   const bool weak_flow = pose && (last_tracked_inliers_ < options_.depth_odometry_below_inliers ||
                                   last_tracked_coverage_ < options_.depth_odometry_below_coverage);
+  // A handheld scanner cannot leave the motion model's prediction by much within one frame
+  // interval. Flow that does may have slid along edges (the aperture problem on a bare shelf's
+  // boards); the depth is asked too.
+  const bool flow_far = pose && options_.check_flow_against_prediction && !NearPrediction(*pose, predicted, options_);
   bool by_depth = false;
-  if ((!pose || weak_flow) && options_.depth_odometry && last_frame_tracked_ && !previous_depth_.depth_m.empty()) {
+  if ((!pose || weak_flow || flow_far) && options_.depth_odometry && last_frame_tracked_ &&
+      !previous_depth_.depth_m.empty()) {
     // Too little texture to follow: align the depth to the last tracked frame instead, and
     // make this a keyframe so SIFT re-anchors it in the map where it can.
     auto scope = times_.Measure("depth_odometry");
@@ -483,25 +523,39 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
     A3D_LOG_DEBUG("model builder: frame {}: depth odometry {} ({} of {} points, rms {:.4f} m, normal spread {:.3f})",
                   frame.frame_index, aligned.ok ? "tracked" : "failed", aligned.inliers, aligned.points, aligned.rms_m,
                   aligned.normal_spread);
-    // A handheld scanner cannot leave the motion model's prediction by much within one frame
-    // interval; an alignment that does slid along a surface or locked onto the wrong one.
-    const bool near_prediction =
+    // An alignment far from the prediction slid along a surface or locked onto the wrong one.
+    const bool depth_near_prediction =
         TranslationDistance(aligned.previous_from_current, velocity_) <= options_.depth_odometry_max_deviation_m &&
         RotationDistanceDeg(aligned.previous_from_current, velocity_) <= options_.depth_odometry_max_deviation_deg;
-    if (aligned.ok && !near_prediction) {
+    if (aligned.ok && !depth_near_prediction) {
       A3D_LOG_DEBUG("model builder: frame {}: depth odometry refused, {:.3f} m / {:.2f} deg from the prediction",
                     frame.frame_index, TranslationDistance(aligned.previous_from_current, velocity_),
                     RotationDistanceDeg(aligned.previous_from_current, velocity_));
     }
-    if (aligned.ok && near_prediction) {
+    if (aligned.ok && depth_near_prediction) {
       pose = last_world_from_camera_ * aligned.previous_from_current;
       by_depth = true;
       ++depth_tracked_frames_;
+      depth_bridged_m_ += aligned.previous_from_current.translation.norm();
     }
   }
+  // Weak flow that leaves the prediction by more than a handheld scanner can within a frame
+  // interval, where depth could not confirm another pose, slid along a blank surface's edges
+  // (the aperture problem); the prediction is the better guess for a few frames. Taken, the
+  // slid pose would also become the motion model's velocity and carry the error on.
+  bool coasted = false;
+  if (pose && ShouldCoast(*pose, weak_flow, by_depth, predicted, coasted_frames_, options_)) {
+    A3D_LOG_DEBUG("model builder: frame {}: weak flow {:.3f} m / {:.2f} deg from the prediction; coasting", frame.frame_index,
+                  TranslationDistance(*pose, predicted), RotationDistanceDeg(*pose, predicted));
+    pose = predicted;
+    coasted = true;
+    ++coasted_frames_;
+    ++coasted_frames_total_;
+  }
+  if (!coasted) coasted_frames_ = 0;
   if (pose) {
     RememberDepth(frame);
-    if (by_depth || NeedKeyframe(frame.frame_index, *pose)) {
+    if (!coasted && (by_depth || NeedKeyframe(frame.frame_index, *pose))) {
       A3D_ASSIGN_OR_RETURN(features::FrameFeatures features, Sift(frame));
       // A keyframe of a few keypoints is held by few landmarks, and bundle adjustment can
       // move it far (a blank shelf end); such a depth-tracked frame stays a plain frame and
@@ -700,6 +754,7 @@ int Builder::CreateKeyframe(const DecodedFrame& frame, features::FrameFeatures f
   }
   const int id = keyframe.id;
   model_.keyframes.push_back(std::move(keyframe));
+  depth_bridged_m_at_keyframe_.push_back(depth_bridged_m_);
   for (const auto& [keypoint, landmark] : matches) {
     ++landmark_state_[landmark].found;
     AddObservation(landmark, id, keypoint);
@@ -926,27 +981,49 @@ absl::Status Builder::DetectAndCloseLoop(int keyframe_id, const features::BowVec
       return id <= newest_old && !connected.count(id);
     });
   }
+  const Rigid3d& tracked = model_.keyframes[keyframe_id].world_from_camera;
+  auto log_closed = [&](int old_kf, const VerifiedLoop& loop, double score) {
+    A3D_LOG_INFO("model builder: {}loop closed between keyframes {} and {} ({} inliers, score {:.3f}, correction {:.3f} m / "
+                 "{:.2f} deg, {:.2f} m bridged by depth)",
+                 loop.kind == LoopCorrection::kRotationOnly ? "heading " : "", keyframe_id, old_kf,
+                 loop.keypoint_landmark_matches.size(), score, TranslationDistance(loop.corrected_world_from_new, tracked),
+                 RotationDistanceDeg(loop.corrected_world_from_new, tracked),
+                 depth_bridged_m_at_keyframe_[keyframe_id] - depth_bridged_m_at_keyframe_[old_kf]);
+  };
+  // A heading-only loop waits for the other candidates: a second one must agree on the turn.
+  std::vector<std::pair<features::ImageQueryResult, VerifiedLoop>> rotation_only;
   for (const features::ImageQueryResult& candidate : candidates) {
-    std::optional<std::pair<Rigid3d, std::vector<std::pair<int, int>>>> verified;
+    std::optional<VerifiedLoop> verified;
     {
       auto scope = times_.Measure("loop_detection");
       verified = VerifyLoop(keyframe_id, candidate.image_id);
     }
     if (!verified) continue;
-    const Rigid3d& tracked = model_.keyframes[keyframe_id].world_from_camera;
-    A3D_LOG_INFO("model builder: loop closed between keyframes {} and {} ({} inliers, score {:.3f}, correction {:.3f} m / "
-                 "{:.2f} deg)",
-                 keyframe_id, candidate.image_id, verified->second.size(), candidate.score,
-                 TranslationDistance(verified->first, tracked), RotationDistanceDeg(verified->first, tracked));
-    return CloseLoop(keyframe_id, candidate.image_id, verified->first, verified->second);
+    if (verified->kind == LoopCorrection::kRotationOnly) {
+      rotation_only.emplace_back(candidate, std::move(*verified));
+      continue;
+    }
+    log_closed(candidate.image_id, *verified, candidate.score);
+    return CloseLoop(keyframe_id, candidate.image_id, *verified);
+  }
+  for (size_t other = 1; other < rotation_only.size(); ++other) {
+    const double disagreement_deg = RotationDistanceDeg(
+        tracked.Inverse() * rotation_only[0].second.corrected_world_from_new,
+        tracked.Inverse() * rotation_only[other].second.corrected_world_from_new);
+    if (disagreement_deg <= options_.loop_rotation_only_agreement_deg) {
+      const auto& [first, loop] = rotation_only[0];
+      log_closed(first.image_id, loop, first.score);
+      return CloseLoop(keyframe_id, first.image_id, loop);
+    }
   }
   return absl::OkStatus();
 }
 
 // Descriptor matches from the new keyframe to the old keyframe's landmarks, PnP RANSAC and
 // refinement; accepted with enough inliers spread over the image and a correction small
-// enough to be drift (look-alike shelves elsewhere in the shop would need a large jump).
-std::optional<std::pair<Rigid3d, std::vector<std::pair<int, int>>>> Builder::VerifyLoop(int new_kf, int old_kf) {
+// enough to be drift (look-alike shelves elsewhere in the shop would need a large jump), or
+// as a heading-only loop (ClassifyLoopCorrection).
+std::optional<VerifiedLoop> Builder::VerifyLoop(int new_kf, int old_kf) {
   const Keyframe& current = model_.keyframes[new_kf];
   const Keyframe& old = model_.keyframes[old_kf];
   std::optional<KeyframeMatchPose> found =
@@ -956,16 +1033,18 @@ std::optional<std::pair<Rigid3d, std::vector<std::pair<int, int>>>> Builder::Ver
   // Across a segment start the error is that of dead reckoning through the gap, not drift.
   const bool across_gap = segment_starts_.upper_bound(old_kf) != segment_starts_.end() &&
                           *segment_starts_.upper_bound(old_kf) <= new_kf;
-  const double max_m = across_gap ? options_.loop_max_correction_after_gap_m : options_.loop_max_correction_m;
-  const double max_deg = across_gap ? options_.loop_max_correction_after_gap_deg : options_.loop_max_correction_deg;
-  if (TranslationDistance(corrected, current.world_from_camera) > max_m ||
-      RotationDistanceDeg(corrected, current.world_from_camera) > max_deg) {
-    A3D_LOG_INFO("model builder: loop candidate {} for keyframe {} refused: correction {:.2f} m / {:.1f} deg is no drift",
+  const LoopCorrection kind =
+      ClassifyLoopCorrection(TranslationDistance(corrected, current.world_from_camera),
+                             RotationDistanceDeg(corrected, current.world_from_camera), across_gap, options_);
+  if (kind == LoopCorrection::kRefused) {
+    A3D_LOG_INFO("model builder: loop candidate {} for keyframe {} refused: correction {:.2f} m / {:.1f} deg is no drift "
+                 "({:.2f} m bridged by depth between them, {} inliers)",
                  old_kf, new_kf, TranslationDistance(corrected, current.world_from_camera),
-                 RotationDistanceDeg(corrected, current.world_from_camera));
+                 RotationDistanceDeg(corrected, current.world_from_camera),
+                 depth_bridged_m_at_keyframe_[new_kf] - depth_bridged_m_at_keyframe_[old_kf], found->inlier_matches.size());
     return std::nullopt;
   }
-  return std::make_pair(corrected, std::move(found->inlier_matches));
+  return VerifiedLoop{corrected, std::move(found->inlier_matches), kind};
 }
 
 void Builder::FuseLandmark(int keep, int remove) {
@@ -988,8 +1067,7 @@ void Builder::FuseLandmark(int keep, int remove) {
 
 // Pose graph over all keyframes: consecutive keyframes, keyframes sharing many landmarks,
 // and every loop so far; then landmarks move with the keyframe that created them.
-absl::Status Builder::CloseLoop(int new_kf, int old_kf, const Rigid3d& corrected_world_from_new,
-                                const std::vector<std::pair<int, int>>& keypoint_landmark_matches) {
+absl::Status Builder::CloseLoop(int new_kf, int old_kf, const VerifiedLoop& loop_found) {
   auto scope = times_.Measure("loop_correction");
   const int count = static_cast<int>(model_.keyframes.size());
   std::vector<Rigid3d> old_poses(count);
@@ -1020,10 +1098,13 @@ absl::Status Builder::CloseLoop(int new_kf, int old_kf, const Rigid3d& corrected
   for (const auto& [pair, landmarks] : shared) {
     if (landmarks >= 50 && pair.second != pair.first + 1) edges.push_back({pair.first, pair.second, relative(pair.first, pair.second), kWeight, kWeight});
   }
-  loops_.push_back({old_kf, new_kf, old_poses[old_kf].Inverse() * corrected_world_from_new,
-                    static_cast<int>(keypoint_landmark_matches.size())});
+  const bool rotation_only = loop_found.kind == LoopCorrection::kRotationOnly;
+  loops_.push_back({old_kf, new_kf, old_poses[old_kf].Inverse() * loop_found.corrected_world_from_new,
+                    static_cast<int>(loop_found.keypoint_landmark_matches.size()), rotation_only});
+  constexpr double kFreeTranslationWeight = 0.01;  // 100 m: the look-alike's shift says nothing
   for (const LoopConstraint& loop : loops_) {
-    edges.push_back({loop.old_keyframe, loop.new_keyframe, loop.old_from_new, kWeight, kWeight});
+    edges.push_back({loop.old_keyframe, loop.new_keyframe, loop.old_from_new,
+                     loop.rotation_only ? kFreeTranslationWeight : kWeight, kWeight});
   }
   std::vector<Rigid3d> poses = old_poses;
   PoseGraphOptions graph_options;
@@ -1036,7 +1117,8 @@ absl::Status Builder::CloseLoop(int new_kf, int old_kf, const Rigid3d& corrected
     Landmark& l = model_.landmarks[landmark];
     l.position_world = poses[reference] * (old_poses[reference].Inverse() * l.position_world);
   }
-  MergeMatchedLandmarks(new_kf, keypoint_landmark_matches);
+  // The matched landmarks of a heading-only loop are a look-alike's, not the same points.
+  if (!rotation_only) MergeMatchedLandmarks(new_kf, loop_found.keypoint_landmark_matches);
   return absl::OkStatus();
 }
 
@@ -1204,7 +1286,10 @@ nlohmann::json Builder::Report(double total_s) const {
   }
   nlohmann::json loops = nlohmann::json::array();
   for (const LoopConstraint& loop : loops_) {
-    loops.push_back({{"old_keyframe", loop.old_keyframe}, {"new_keyframe", loop.new_keyframe}, {"inliers", loop.inliers}});
+    loops.push_back({{"old_keyframe", loop.old_keyframe},
+                     {"new_keyframe", loop.new_keyframe},
+                     {"inliers", loop.inliers},
+                     {"rotation_only", loop.rotation_only}});
   }
   nlohmann::json timings = nlohmann::json::object();
   for (const auto& [phase, seconds] : times_.seconds) timings[phase] = seconds;
@@ -1221,6 +1306,7 @@ nlohmann::json Builder::Report(double total_s) const {
           {"relocalizations", relocalizations_},
           {"pass_association", {{"keyframes", pass_associations_.first}, {"matches", pass_associations_.second}}},
           {"depth_tracked_frames", depth_tracked_frames_},
+          {"coasted_frames", coasted_frames_total_},
           {"segments", segment_starts_.size() + 1},
           {"vocabulary_words", model_.vocabulary.empty() ? 0 : model_.vocabulary.num_words()},
           {"frames_per_second", total_s > 0 ? frames_.size() / total_s : 0.0},

@@ -76,6 +76,14 @@ struct ModelBuilderOptions {
   double depth_odometry_max_deviation_deg = 3;
   // A depth-tracked frame becomes a keyframe only with this many SIFT keypoints with depth.
   int depth_odometry_keyframe_min_keypoints = 50;
+  // Weak flow (see above) more than depth_odometry_max_deviation_m / _deg from the motion
+  // model's prediction, with no depth alignment near it, is replaced by the prediction for at
+  // most this many frames in a row (no keyframe is made on such a pose). 0: never.
+  int coast_max_frames = 10;
+  // Any flow pose that far from the prediction is replaced by a depth alignment near it. Off:
+  // on a bare shelf's boards the depth slides too, and the keyframes made there lost
+  // tracking (docs/benchmarks.md).
+  bool check_flow_against_prediction = false;
   // Relocalization after a loss: stricter than tracking, because repeated packages make
   // look-alike places; the pose may not jump further than the camera can have moved.
   int relocalization_min_inliers = 50;
@@ -133,6 +141,13 @@ struct ModelBuilderOptions {
   double loop_max_correction_deg = 20;
   double loop_max_correction_after_gap_m = 2.0;   // when a new segment lies inside the loop
   double loop_max_correction_after_gap_deg = 45;
+  // Look-alike sections are parallel: a match to one is off by a shift, not a turn. A loop
+  // whose correction is too large to be drift but turns the camera by at least this much
+  // (and at most loop_max_correction_deg), with a second candidate agreeing on the turn
+  // within loop_rotation_only_agreement_deg, corrects the heading only: its pose-graph edge
+  // holds the relative rotation and leaves the translation free. 0 switches this off.
+  double loop_rotation_only_min_deg = 2.0;
+  double loop_rotation_only_agreement_deg = 1.0;
   // The stored retrieval index (for localization): trained again on all keyframes.
   features::VocabularyOptions model_vocabulary{.branching = 10, .depth = 4};
   // Finishing. Before the global bundle adjustment every keyframe is matched by projection
@@ -152,6 +167,25 @@ struct ModelBuilderOptions {
   double max_lost_fraction = 0.2;
   int threads = 2;
 };
+
+// What a verified loop candidate's correction (from the tracked pose to the one the old
+// keyframe's landmarks give) may be: drift (the whole pose), drift of the heading behind a
+// look-alike shift (the rotation only), or no drift at all. `across_gap`: a new map segment
+// lies inside the loop, placed by dead reckoning, so the larger bounds apply.
+enum class LoopCorrection { kFull, kRotationOnly, kRefused };
+LoopCorrection ClassifyLoopCorrection(double translation_m, double rotation_deg, bool across_gap,
+                                      const ModelBuilderOptions& options);
+
+// Whether a pose is within depth_odometry_max_deviation_m / _deg of the motion model's
+// prediction: as far as a handheld scanner can leave it within one frame interval.
+bool NearPrediction(const Rigid3d& world_from_camera, const Rigid3d& predicted_world_from_camera,
+                    const ModelBuilderOptions& options);
+
+// Whether a frame takes the prediction instead of its flow pose: the flow was weak, left the
+// prediction (NearPrediction), no depth alignment replaced it, and fewer than
+// coast_max_frames frames in a row coasted already.
+bool ShouldCoast(const Rigid3d& flow_world_from_camera, bool weak_flow, bool replaced_by_depth,
+                 const Rigid3d& predicted_world_from_camera, int coasted_in_a_row, const ModelBuilderOptions& options);
 
 // Builds the model of `scan` (frames in order; the scan's own trajectory, if any, is not
 // used). FailedPrecondition naming the frame when the scan cannot be tracked (no frame with

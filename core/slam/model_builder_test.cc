@@ -208,5 +208,59 @@ TEST(ModelBuilderTest, CancelledBuildStops) {
   EXPECT_EQ(model.status().code(), absl::StatusCode::kCancelled);
 }
 
+// Look-alike shelf sections repeat along the aisle, parallel: a loop to one is a shift with
+// no turn, while drift of the heading turns the camera.
+TEST(ClassifyLoopCorrection, DriftIsTakenWholeALookAlikeShiftIsRefused) {
+  const ModelBuilderOptions options;
+  EXPECT_EQ(ClassifyLoopCorrection(0.3, 1.5, false, options), LoopCorrection::kFull);
+  EXPECT_EQ(ClassifyLoopCorrection(1.0, 0.1, false, options), LoopCorrection::kRefused);  // one section away
+  EXPECT_EQ(ClassifyLoopCorrection(4.0, 1.9, false, options), LoopCorrection::kRefused);
+}
+
+TEST(ClassifyLoopCorrection, ALargeCorrectionThatTurnsTheCameraCorrectsTheHeadingOnly) {
+  const ModelBuilderOptions options;
+  EXPECT_EQ(ClassifyLoopCorrection(1.09, 5.7, false, options), LoopCorrection::kRotationOnly);
+  EXPECT_EQ(ClassifyLoopCorrection(4.78, 5.6, false, options), LoopCorrection::kRotationOnly);
+  // The other side of the aisle faces the camera: a half turn is no heading drift.
+  EXPECT_EQ(ClassifyLoopCorrection(17.7, 179.2, false, options), LoopCorrection::kRefused);
+  ModelBuilderOptions off;
+  off.loop_rotation_only_min_deg = 0;
+  EXPECT_EQ(ClassifyLoopCorrection(1.09, 5.7, false, off), LoopCorrection::kRefused);
+}
+
+TEST(ClassifyLoopCorrection, AcrossAGapTheLargerBoundsApplyAndNoHeadingOnlyLoop) {
+  const ModelBuilderOptions options;
+  EXPECT_EQ(ClassifyLoopCorrection(1.5, 30, true, options), LoopCorrection::kFull);
+  EXPECT_EQ(ClassifyLoopCorrection(2.5, 5.7, true, options), LoopCorrection::kRefused);
+}
+
+Rigid3d Shifted(double x_m, double yaw_deg = 0) {
+  return Rigid3d(Eigen::Quaterniond(Eigen::AngleAxisd(yaw_deg * M_PI / 180, Eigen::Vector3d::UnitY())),
+                 Eigen::Vector3d(x_m, 0, 0));
+}
+
+// On a blank shelf end the few followed points slide along the tiles' edges: weak flow that
+// leaves the prediction by more than a scanner moves in a frame is replaced by it.
+TEST(ShouldCoast, WeakFlowFarFromThePredictionTakesThePrediction) {
+  const ModelBuilderOptions options;
+  const Rigid3d predicted = Shifted(1.0);
+  EXPECT_TRUE(ShouldCoast(Shifted(1.085), /*weak_flow=*/true, /*replaced_by_depth=*/false, predicted, 0, options));
+  EXPECT_TRUE(ShouldCoast(Shifted(1.0, 3.5), true, false, predicted, 0, options));
+  EXPECT_TRUE(NearPrediction(Shifted(1.03, 2), predicted, options));
+  EXPECT_FALSE(ShouldCoast(Shifted(1.03, 2), true, false, predicted, 0, options));  // near: the flow is kept
+}
+
+TEST(ShouldCoast, WellSpreadFlowADepthPoseOrALongCoastKeepTheMeasurement) {
+  const ModelBuilderOptions options;
+  const Rigid3d predicted = Shifted(1.0);
+  EXPECT_FALSE(ShouldCoast(Shifted(1.2), /*weak_flow=*/false, false, predicted, 0, options));
+  EXPECT_FALSE(ShouldCoast(Shifted(1.2), true, /*replaced_by_depth=*/true, predicted, 0, options));
+  EXPECT_TRUE(ShouldCoast(Shifted(1.2), true, false, predicted, options.coast_max_frames - 1, options));
+  EXPECT_FALSE(ShouldCoast(Shifted(1.2), true, false, predicted, options.coast_max_frames, options));
+  ModelBuilderOptions off;
+  off.coast_max_frames = 0;
+  EXPECT_FALSE(ShouldCoast(Shifted(1.2), true, false, predicted, 0, off));
+}
+
 }  // namespace
 }  // namespace a3d::slam
