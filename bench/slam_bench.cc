@@ -94,7 +94,7 @@ int main(int argc, char** argv) {
   double max_lost_fraction = -1;
   int repeats = 1, threads = 2, relocalization_min_inliers = -1, reinitialize_after = 0, global_ba_iterations = -1;
   int relocalization_ransac_iterations = -1, relocalization_candidates = -1, min_tracked_inliers = -1;
-  double depth_below_coverage = -1, loop_rotation_only_min_deg = -1;
+  double depth_below_coverage = -1, loop_rotation_only_min_deg = -1, klt_min_eigenvalue = -1;
   double pass_association_radius_m = -1;
   bool no_loop_closure = false, no_global_ba = false, no_depth_odometry = false, no_pass_association = false;
   int coast_max_frames = -1;
@@ -136,6 +136,8 @@ int main(int argc, char** argv) {
                  "Turn from which a loop too large to be drift corrects the heading only; 0: never (default: the builder's)");
   app.add_flag("--check-far-flow", check_far_flow,
                "Ask the depth also when a well-spread flow pose is far from the prediction (experimental)");
+  app.add_option("--klt-min-eigenvalue", klt_min_eigenvalue,
+                 "Followed points on patches with a smaller structure-tensor eigenvalue are dropped (default: the builder's)");
   CLI11_PARSE(app, argc, argv);
 
   absl::StatusOr<a3d::RgbdScan> scan = a3d::ReadScan(scan_dir);
@@ -195,6 +197,7 @@ int main(int argc, char** argv) {
   options.depth_odometry = !no_depth_odometry;
   if (coast_max_frames >= 0) options.coast_max_frames = coast_max_frames;
   options.check_flow_against_prediction = check_far_flow;
+  if (klt_min_eigenvalue >= 0) options.klt_min_eigenvalue = klt_min_eigenvalue;
   if (loop_rotation_only_min_deg >= 0) options.loop_rotation_only_min_deg = loop_rotation_only_min_deg;
   options.reinitialize_after_lost_frames = reinitialize_after;
   if (max_lost_fraction >= 0) options.max_lost_fraction = max_lost_fraction;

@@ -348,7 +348,7 @@ std::optional<Rigid3d> Builder::TrackByFlow(const DecodedFrame& frame, const Rig
   cv::calcOpticalFlowPyrLK(previous_pyramid_, pyramid, previous_pixels, next_pixels, status, error, window,
                            options_.klt_pyramid_levels,
                            cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.03),
-                           cv::OPTFLOW_USE_INITIAL_FLOW);
+                           cv::OPTFLOW_USE_INITIAL_FLOW, options_.klt_min_eigenvalue);
   previous_pyramid_ = std::move(pyramid);
 
   std::vector<TrackedPoint> followed;
