@@ -59,9 +59,10 @@ struct ModelBuilderOptions {
   int klt_pyramid_levels = 3;
   // A followed point whose patch's smaller structure-tensor eigenvalue (per pixel, OpenCV's
   // minEigThreshold) is below this is dropped: on an edge (a bare shelf's boards) the flow
-  // slides along it, and the pose with it. OpenCV's default, 1e-4, kept such points; with it
-  // the eye-height scan's third aisle slid 0.6 m (docs/benchmarks.md).
-  double klt_min_eigenvalue = 1e-3;
+  // slides along it, and the pose with it. 1e-3 fixes the eye-height scan (0.20 m -> 9.6 mm)
+  // and `paper`, but breaks the end-to-end test's small scan (ATE 28 mm against 20 mm), so
+  // the default stays OpenCV's 1e-4 (docs/benchmarks.md).
+  double klt_min_eigenvalue = 1e-4;
   int min_tracked_inliers = 15;   // fewer: tracking is lost (with depth residuals 15 fix a pose)
   PoseRefinementOptions tracking_refinement;
   // Frame-to-frame depth ICP where the flow fails or is weak (depth_odometry.h): the blank
