@@ -40,8 +40,11 @@ bool NearPrediction(const Rigid3d& world_from_camera, const Rigid3d& predicted_w
 }
 
 bool ShouldCoast(const Rigid3d& flow_world_from_camera, bool weak_flow, bool replaced_by_depth,
-                 const Rigid3d& predicted_world_from_camera, int coasted_in_a_row, const ModelBuilderOptions& options) {
-  return weak_flow && !replaced_by_depth && coasted_in_a_row < options.coast_max_frames &&
+                 const std::optional<Rigid3d>& depth_world_from_camera, const Rigid3d& predicted_world_from_camera,
+                 int coasted_in_a_row, const ModelBuilderOptions& options) {
+  const bool depth_agrees =
+      depth_world_from_camera && NearPrediction(flow_world_from_camera, *depth_world_from_camera, options);
+  return weak_flow && !replaced_by_depth && !depth_agrees && coasted_in_a_row < options.coast_max_frames &&
          !NearPrediction(flow_world_from_camera, predicted_world_from_camera, options);
 }
 
@@ -514,6 +517,7 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
   // boards); the depth is asked too.
   const bool flow_far = pose && options_.check_flow_against_prediction && !NearPrediction(*pose, predicted, options_);
   bool by_depth = false;
+  std::optional<Rigid3d> depth_pose;  // the depth alignment, also when refused
   if ((!pose || weak_flow || flow_far) && options_.depth_odometry && last_frame_tracked_ &&
       !previous_depth_.depth_m.empty()) {
     // Too little texture to follow: align the depth to the last tracked frame instead, and
@@ -524,16 +528,15 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
                   frame.frame_index, aligned.ok ? "tracked" : "failed", aligned.inliers, aligned.points, aligned.rms_m,
                   aligned.normal_spread);
     // An alignment far from the prediction slid along a surface or locked onto the wrong one.
-    const bool depth_near_prediction =
-        TranslationDistance(aligned.previous_from_current, velocity_) <= options_.depth_odometry_max_deviation_m &&
-        RotationDistanceDeg(aligned.previous_from_current, velocity_) <= options_.depth_odometry_max_deviation_deg;
+    const bool depth_near_prediction = NearPrediction(aligned.previous_from_current, velocity_, options_);
+    if (aligned.ok) depth_pose = last_world_from_camera_ * aligned.previous_from_current;
     if (aligned.ok && !depth_near_prediction) {
       A3D_LOG_DEBUG("model builder: frame {}: depth odometry refused, {:.3f} m / {:.2f} deg from the prediction",
                     frame.frame_index, TranslationDistance(aligned.previous_from_current, velocity_),
                     RotationDistanceDeg(aligned.previous_from_current, velocity_));
     }
     if (aligned.ok && depth_near_prediction) {
-      pose = last_world_from_camera_ * aligned.previous_from_current;
+      pose = *depth_pose;
       by_depth = true;
       ++depth_tracked_frames_;
       depth_bridged_m_ += aligned.previous_from_current.translation.norm();
@@ -542,9 +545,11 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
   // Weak flow that leaves the prediction by more than a handheld scanner can within a frame
   // interval, where depth could not confirm another pose, slid along a blank surface's edges
   // (the aperture problem); the prediction is the better guess for a few frames. Taken, the
-  // slid pose would also become the motion model's velocity and carry the error on.
+  // slid pose would also become the motion model's velocity and carry the error on. Where the
+  // depth alignment lands on the flow's pose, the two agree on a sudden motion (a quick turn
+  // at an aisle end) and the prediction is what is wrong.
   bool coasted = false;
-  if (pose && ShouldCoast(*pose, weak_flow, by_depth, predicted, coasted_frames_, options_)) {
+  if (pose && ShouldCoast(*pose, weak_flow, by_depth, depth_pose, predicted, coasted_frames_, options_)) {
     A3D_LOG_DEBUG("model builder: frame {}: weak flow {:.3f} m / {:.2f} deg from the prediction; coasting", frame.frame_index,
                   TranslationDistance(*pose, predicted), RotationDistanceDeg(*pose, predicted));
     pose = predicted;

@@ -58,11 +58,13 @@ struct ModelBuilderOptions {
   int klt_window_px = 15;
   int klt_pyramid_levels = 3;
   // A followed point whose patch's smaller structure-tensor eigenvalue (per pixel, OpenCV's
-  // minEigThreshold) is below this is dropped: on an edge (a bare shelf's boards) the flow
-  // slides along it, and the pose with it. 1e-3 fixes the eye-height scan (0.20 m -> 9.6 mm)
-  // and `paper`, but breaks the end-to-end test's small scan (ATE 28 mm against 20 mm), so
-  // the default stays OpenCV's 1e-4 (docs/benchmarks.md).
-  double klt_min_eigenvalue = 1e-4;
+  // minEigThreshold; its default is 1e-4) is below this is dropped: on an edge (a bare
+  // shelf's boards) the flow slides along it, and the pose with it. 1e-3 takes the eye-height
+  // scan from 0.20 m to 9.6 mm. It once broke the end-to-end test's 15 Hz scan, where the
+  // thinner flow coasted through a quick turn; coasting now defers to depth that agrees with
+  // the flow (ShouldCoast). The value is a narrow optimum on the eye-height scan's third
+  // aisle (docs/benchmarks.md, issue 5).
+  double klt_min_eigenvalue = 1e-3;
   int min_tracked_inliers = 15;   // fewer: tracking is lost (with depth residuals 15 fix a pose)
   PoseRefinementOptions tracking_refinement;
   // Frame-to-frame depth ICP where the flow fails or is weak (depth_odometry.h): the blank
@@ -188,10 +190,12 @@ bool NearPrediction(const Rigid3d& world_from_camera, const Rigid3d& predicted_w
                     const ModelBuilderOptions& options);
 
 // Whether a frame takes the prediction instead of its flow pose: the flow was weak, left the
-// prediction (NearPrediction), no depth alignment replaced it, and fewer than
-// coast_max_frames frames in a row coasted already.
+// prediction (NearPrediction), no depth alignment replaced it, the depth alignment (refused
+// for being far from the prediction too, or absent) does not land near the flow's pose, and
+// fewer than coast_max_frames frames in a row coasted already.
 bool ShouldCoast(const Rigid3d& flow_world_from_camera, bool weak_flow, bool replaced_by_depth,
-                 const Rigid3d& predicted_world_from_camera, int coasted_in_a_row, const ModelBuilderOptions& options);
+                 const std::optional<Rigid3d>& depth_world_from_camera, const Rigid3d& predicted_world_from_camera,
+                 int coasted_in_a_row, const ModelBuilderOptions& options);
 
 // Builds the model of `scan` (frames in order; the scan's own trajectory, if any, is not
 // used). FailedPrecondition naming the frame when the scan cannot be tracked (no frame with

@@ -244,22 +244,36 @@ Rigid3d Shifted(double x_m, double yaw_deg = 0) {
 TEST(ShouldCoast, WeakFlowFarFromThePredictionTakesThePrediction) {
   const ModelBuilderOptions options;
   const Rigid3d predicted = Shifted(1.0);
-  EXPECT_TRUE(ShouldCoast(Shifted(1.085), /*weak_flow=*/true, /*replaced_by_depth=*/false, predicted, 0, options));
-  EXPECT_TRUE(ShouldCoast(Shifted(1.0, 3.5), true, false, predicted, 0, options));
+  EXPECT_TRUE(ShouldCoast(Shifted(1.085), /*weak_flow=*/true, /*replaced_by_depth=*/false, std::nullopt, predicted, 0, options));
+  EXPECT_TRUE(ShouldCoast(Shifted(1.0, 3.5), true, false, std::nullopt, predicted, 0, options));
   EXPECT_TRUE(NearPrediction(Shifted(1.03, 2), predicted, options));
-  EXPECT_FALSE(ShouldCoast(Shifted(1.03, 2), true, false, predicted, 0, options));  // near: the flow is kept
+  EXPECT_FALSE(ShouldCoast(Shifted(1.03, 2), true, false, std::nullopt, predicted, 0, options));  // near: the flow is kept
 }
 
 TEST(ShouldCoast, WellSpreadFlowADepthPoseOrALongCoastKeepTheMeasurement) {
   const ModelBuilderOptions options;
   const Rigid3d predicted = Shifted(1.0);
-  EXPECT_FALSE(ShouldCoast(Shifted(1.2), /*weak_flow=*/false, false, predicted, 0, options));
-  EXPECT_FALSE(ShouldCoast(Shifted(1.2), true, /*replaced_by_depth=*/true, predicted, 0, options));
-  EXPECT_TRUE(ShouldCoast(Shifted(1.2), true, false, predicted, options.coast_max_frames - 1, options));
-  EXPECT_FALSE(ShouldCoast(Shifted(1.2), true, false, predicted, options.coast_max_frames, options));
+  EXPECT_FALSE(ShouldCoast(Shifted(1.2), /*weak_flow=*/false, false, std::nullopt, predicted, 0, options));
+  EXPECT_FALSE(ShouldCoast(Shifted(1.2), true, /*replaced_by_depth=*/true, std::nullopt, predicted, 0, options));
+  EXPECT_TRUE(ShouldCoast(Shifted(1.2), true, false, std::nullopt, predicted, options.coast_max_frames - 1, options));
+  EXPECT_FALSE(ShouldCoast(Shifted(1.2), true, false, std::nullopt, predicted, options.coast_max_frames, options));
   ModelBuilderOptions off;
   off.coast_max_frames = 0;
-  EXPECT_FALSE(ShouldCoast(Shifted(1.2), true, false, predicted, 0, off));
+  EXPECT_FALSE(ShouldCoast(Shifted(1.2), true, false, std::nullopt, predicted, 0, off));
+}
+
+// A quick turn at an aisle end leaves the constant-velocity prediction by more than the
+// bounds; the depth alignment, refused for the same reason, lands where the flow does. The
+// two sensors agree and the prediction is what is wrong (the end-to-end test's scan at 15 Hz
+// coasted ten frames into a 0.25 m error before this).
+TEST(ShouldCoast, DepthThatAgreesWithTheFlowKeepsTheFlowFarFromThePrediction) {
+  const ModelBuilderOptions options;
+  const Rigid3d predicted = Shifted(1.0);
+  const Rigid3d flow = Shifted(1.0, 5.9);
+  EXPECT_FALSE(ShouldCoast(flow, true, false, /*depth=*/Shifted(1.0, 4.1), predicted, 0, options));
+  // Depth that slid elsewhere (or stayed on the prediction) does not vouch for the flow.
+  EXPECT_TRUE(ShouldCoast(flow, true, false, /*depth=*/Shifted(1.0, -2.0), predicted, 0, options));
+  EXPECT_TRUE(ShouldCoast(Shifted(1.085), true, false, /*depth=*/Shifted(1.0), predicted, 0, options));
 }
 
 }  // namespace
