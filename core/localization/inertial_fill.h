@@ -105,9 +105,12 @@ struct InertialFillOptions {
   // to the searched frames within drift_anchor_window_s on each side (at least
   // drift_min_anchor_frames on each). Flow chained through a turn inherits the pose's error
   // at every re-anchoring: on the sim's paper P01 it drifted to 2 deg and 6 cm between two
-  // searches 1.7 s apart, where the gyroscope's error over that time is about 0.02 deg.
+  // searches 1.7 s apart, where the gyroscope's error over that time is about 0.02 deg. In a
+  // fast blurred head turn the searches can fail for longer while the guided search holds on
+  // to a look-alike facing: 3.9 deg off over 3.3 s on the eye-height model (P01 at 31-34 s),
+  // so stretches up to 6 s are examined (3 s before; docs/benchmarks.md, issue 7).
   bool replace_drift = true;
-  double drift_max_s = 3.0;
+  double drift_max_s = 6.0;
   double drift_anchor_window_s = 1.0;
   int drift_min_anchor_frames = 2;
   double drift_max_end_mismatch_deg = 1.0;  // more: a search is wrong, or the calibration

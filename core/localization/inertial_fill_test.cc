@@ -313,6 +313,30 @@ TEST(InertialFillTest, DriftBetweenTwoSearchesIsReplacedByTheImusPoses) {
   EXPECT_FALSE(f.frames[241].inertial) << "the frames after the search stay vision's";
 }
 
+// A fast head turn (110 deg/s, blurred): the full searches fail for 3.3 s while the guided
+// search keeps the flow "tracked" on the neighbouring facing of the same product, up to 3.9 deg
+// and 13 cm off (the sim's paper P01 at 31-34 s on the eye-height model). The stretch is longer
+// than the 3 s drift_max_s was; the gyroscope still holds it.
+TEST(InertialFillTest, DriftThroughALongStretchWithoutSearchesIsReplaced) {
+  Fixture f = MakeFixture(20, 100, 100);
+  MarkSearches(10, 200, 280, &f);  // 3.3 s without a search
+  DriftBetween(200, 280, 3.9, 0.13, &f);
+  absl::StatusOr<InertialFillReport> report = FillLostFramesFromImu(&f.frames, f.imu, InertialFillOptions());
+  ASSERT_TRUE(report.ok()) << report.status();
+  const InertialDriftStretch* stretch = StretchFrom(*report, 201);
+  ASSERT_NE(stretch, nullptr);
+  EXPECT_TRUE(stretch->replaced) << stretch->reason;
+  double max_deg = 0, max_m = 0;
+  for (size_t i = 201; i < 280; ++i) {
+    EXPECT_TRUE(f.frames[i].inertial) << i;
+    max_deg = std::max(max_deg, RotationDistanceDeg(f.frames[i].world_from_camera, f.truth[i]));
+    max_m = std::max(max_m, TranslationDistance(f.frames[i].world_from_camera, f.truth[i]));
+  }
+  std::cout << "3.3 s between searches: the IMU " << max_deg << " deg / " << max_m << " m\n";
+  EXPECT_LT(max_deg, 0.3);
+  EXPECT_LT(max_m, 0.02);
+}
+
 TEST(InertialFillTest, DriftBeforeAWrongSearchOrOverTooLongAStretchStaysVisions) {
   // The search closing the stretch is 3 deg off (a look-alike): the gyroscope misses it.
   Fixture f = MakeFixture(20, 100, 100);
@@ -329,14 +353,14 @@ TEST(InertialFillTest, DriftBeforeAWrongSearchOrOverTooLongAStretchStaysVisions)
   EXPECT_GT(stretch->end_rotation_mismatch_deg, 2.5);
   for (size_t i = 201; i < 240; ++i) EXPECT_FALSE(f.frames[i].inertial) << i;
 
-  // 4.2 s without a search, over drift_max_s (3): left to vision, not even examined.
+  // 7.1 s without a search, over drift_max_s (6): left to vision, not even examined.
   Fixture g = MakeFixture(20, 100, 100);
-  MarkSearches(10, 200, 300, &g);
-  DriftBetween(200, 300, 2.0, 0.06, &g);
+  MarkSearches(10, 200, 370, &g);
+  DriftBetween(200, 370, 2.0, 0.06, &g);
   report = FillLostFramesFromImu(&g.frames, g.imu, InertialFillOptions());
   ASSERT_TRUE(report.ok()) << report.status();
   EXPECT_EQ(StretchFrom(*report, 201), nullptr);
-  for (size_t i = 201; i < 300; ++i) EXPECT_FALSE(g.frames[i].inertial) << i;
+  for (size_t i = 201; i < 370; ++i) EXPECT_FALSE(g.frames[i].inertial) << i;
 
   // Off: nothing changes.
   Fixture h = MakeFixture(20, 100, 100);
