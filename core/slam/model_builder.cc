@@ -42,8 +42,14 @@ bool NearPrediction(const Rigid3d& world_from_camera, const Rigid3d& predicted_w
 bool ShouldCoast(const Rigid3d& flow_world_from_camera, bool weak_flow, bool replaced_by_depth,
                  const std::optional<Rigid3d>& depth_world_from_camera, const Rigid3d& predicted_world_from_camera,
                  int coasted_in_a_row, const ModelBuilderOptions& options) {
-  const bool depth_agrees =
-      depth_world_from_camera && NearPrediction(flow_world_from_camera, *depth_world_from_camera, options);
+  // Only for a turn: the camera's inertia bounds how far its position can leave the
+  // prediction within a frame interval (5 cm in 33 ms would take 90 m/s^2), but a wrist or head
+  // turns faster than that. A shift that large is a slide, and depth on a plane slides with the
+  // flow (a blank shelf end, `paper` frame 6310).
+  const bool turned_only =
+      TranslationDistance(flow_world_from_camera, predicted_world_from_camera) <= options.depth_odometry_max_deviation_m;
+  const bool depth_agrees = turned_only && depth_world_from_camera &&
+                            NearPrediction(flow_world_from_camera, *depth_world_from_camera, options);
   return weak_flow && !replaced_by_depth && !depth_agrees && coasted_in_a_row < options.coast_max_frames &&
          !NearPrediction(flow_world_from_camera, predicted_world_from_camera, options);
 }

@@ -190,9 +190,10 @@ bool NearPrediction(const Rigid3d& world_from_camera, const Rigid3d& predicted_w
                     const ModelBuilderOptions& options);
 
 // Whether a frame takes the prediction instead of its flow pose: the flow was weak, left the
-// prediction (NearPrediction), no depth alignment replaced it, the depth alignment (refused
-// for being far from the prediction too, or absent) does not land near the flow's pose, and
-// fewer than coast_max_frames frames in a row coasted already.
+// prediction (NearPrediction), no depth alignment replaced it, and fewer than coast_max_frames
+// frames in a row coasted already; except where the flow only turned away from the prediction
+// (its position within depth_odometry_max_deviation_m) and the depth alignment (refused for
+// being far from the prediction too) lands near the flow's pose: a quick turn.
 bool ShouldCoast(const Rigid3d& flow_world_from_camera, bool weak_flow, bool replaced_by_depth,
                  const std::optional<Rigid3d>& depth_world_from_camera, const Rigid3d& predicted_world_from_camera,
                  int coasted_in_a_row, const ModelBuilderOptions& options);

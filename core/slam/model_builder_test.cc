@@ -274,6 +274,9 @@ TEST(ShouldCoast, DepthThatAgreesWithTheFlowKeepsTheFlowFarFromThePrediction) {
   // Depth that slid elsewhere (or stayed on the prediction) does not vouch for the flow.
   EXPECT_TRUE(ShouldCoast(flow, true, false, /*depth=*/Shifted(1.0, -2.0), predicted, 0, options));
   EXPECT_TRUE(ShouldCoast(Shifted(1.085), true, false, /*depth=*/Shifted(1.0), predicted, 0, options));
+  // A shift no handheld camera makes in one frame is a slide, even where the depth on a plane
+  // slid with it (`paper` frame 6310: depth 6.3 cm / 3.7 deg from the prediction).
+  EXPECT_TRUE(ShouldCoast(Shifted(1.075, 3.5), true, false, /*depth=*/Shifted(1.063, 3.7), predicted, 0, options));
 }
 
 }  // namespace
