@@ -61,8 +61,8 @@ struct ModelBuilderOptions {
   // minEigThreshold; its default is 1e-4) is below this is dropped: on an edge (a bare
   // shelf's boards) the flow slides along it, and the pose with it. 1e-3 takes the eye-height
   // scan from 0.20 m to 9.6 mm. It once broke the end-to-end test's 15 Hz scan, where the
-  // thinner flow coasted through a quick turn; coasting now defers to depth that agrees with
-  // the flow (ShouldCoast). The value is a narrow optimum on the eye-height scan's third
+  // thinner flow coasted through a quick turn; coasting now defers to depth that agrees with a
+  // flow pose that only turned (ShouldCoast). The value is a narrow optimum on the eye-height scan's third
   // aisle (docs/benchmarks.md, issue 5).
   double klt_min_eigenvalue = 1e-3;
   int min_tracked_inliers = 15;   // fewer: tracking is lost (with depth residuals 15 fix a pose)
