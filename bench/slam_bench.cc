@@ -98,7 +98,6 @@ int main(int argc, char** argv) {
   double pass_association_radius_m = -1;
   bool no_loop_closure = false, no_global_ba = false, no_depth_odometry = false, no_pass_association = false;
   int coast_max_frames = -1;
-  bool check_far_flow = false;
   app.add_option("--scan", scan_dir, "Scan folder (TUM layout or image folders)")->required();
   app.add_option("--reference", reference, "TUM trajectory to score against (default: the scan's own trajectory)");
   app.add_option("--repeats", repeats, "Builds to run; fps are medians")->check(CLI::Range(1, 20));
@@ -134,8 +133,6 @@ int main(int argc, char** argv) {
                  "Depth odometry replaces a flow pose whose landmarks cover less of the image (default: the builder's)");
   app.add_option("--loop-rotation-only-min-deg", loop_rotation_only_min_deg,
                  "Turn from which a loop too large to be drift corrects the heading only; 0: never (default: the builder's)");
-  app.add_flag("--check-far-flow", check_far_flow,
-               "Ask the depth also when a well-spread flow pose is far from the prediction (experimental)");
   app.add_option("--klt-min-eigenvalue", klt_min_eigenvalue,
                  "Followed points on patches with a smaller structure-tensor eigenvalue are dropped (default: the builder's)");
   CLI11_PARSE(app, argc, argv);
@@ -196,7 +193,6 @@ int main(int argc, char** argv) {
   options.threads = threads;
   options.depth_odometry = !no_depth_odometry;
   if (coast_max_frames >= 0) options.coast_max_frames = coast_max_frames;
-  options.check_flow_against_prediction = check_far_flow;
   if (klt_min_eigenvalue >= 0) options.klt_min_eigenvalue = klt_min_eigenvalue;
   if (loop_rotation_only_min_deg >= 0) options.loop_rotation_only_min_deg = loop_rotation_only_min_deg;
   options.reinitialize_after_lost_frames = reinitialize_after;

@@ -313,7 +313,7 @@ TEST(InertialFillTest, DriftBetweenTwoSearchesIsReplacedByTheImusPoses) {
   EXPECT_FALSE(f.frames[241].inertial) << "the frames after the search stay vision's";
 }
 
-// A fast head turn (110 deg/s, blurred): the full searches fail for 3.3 s while the guided
+// A fast head turn (115 deg/s, blurred): the full searches fail for 3.3 s while the guided
 // search keeps the flow "tracked" on the neighbouring facing of the same product, up to 3.9 deg
 // and 13 cm off (the sim's paper P01 at 31-34 s on the eye-height model). The stretch is longer
 // than the 3 s drift_max_s was; the gyroscope still holds it.

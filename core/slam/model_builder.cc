@@ -518,13 +518,9 @@ absl::Status Builder::ProcessFrame(const DecodedFrame& frame) {
   // fix the pose poorly; where the depth has shape it does better.
   const bool weak_flow = pose && (last_tracked_inliers_ < options_.depth_odometry_below_inliers ||
                                   last_tracked_coverage_ < options_.depth_odometry_below_coverage);
-  // A handheld scanner cannot leave the motion model's prediction by much within one frame
-  // interval. Flow that does may have slid along edges (the aperture problem on a bare shelf's
-  // boards); the depth is asked too.
-  const bool flow_far = pose && options_.check_flow_against_prediction && !NearPrediction(*pose, predicted, options_);
   bool by_depth = false;
   std::optional<Rigid3d> depth_pose;  // the depth alignment, also when refused
-  if ((!pose || weak_flow || flow_far) && options_.depth_odometry && last_frame_tracked_ &&
+  if ((!pose || weak_flow) && options_.depth_odometry && last_frame_tracked_ &&
       !previous_depth_.depth_m.empty()) {
     // Too little texture to follow: align the depth to the last tracked frame instead, and
     // make this a keyframe so SIFT re-anchors it in the map where it can.

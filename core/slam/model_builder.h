@@ -88,10 +88,6 @@ struct ModelBuilderOptions {
   // model's prediction, with no depth alignment near it, is replaced by the prediction for at
   // most this many frames in a row (no keyframe is made on such a pose). 0: never.
   int coast_max_frames = 10;
-  // Any flow pose that far from the prediction is replaced by a depth alignment near it. Off:
-  // on a bare shelf's boards the depth slides too, and the keyframes made there lost
-  // tracking (docs/benchmarks.md).
-  bool check_flow_against_prediction = false;
   // Relocalization after a loss: stricter than tracking, because repeated packages make
   // look-alike places; the pose may not jump further than the camera can have moved.
   int relocalization_min_inliers = 50;
